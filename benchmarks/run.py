@@ -261,7 +261,8 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
         call = time.perf_counter() - t0
         values = {k: res.parameters[k].value for k in prob["free"]}
         rec.update(success=bool(res.success), message=res.message, iterations=int(res.iterations),
-                   wall_time_build=float(res.wall_time_build), wall_time_solve=float(res.wall_time_solve),
+                   wall_time_init=float(res.wall_time_init), wall_time_build=float(res.wall_time_build),
+                   wall_time_solve=float(res.wall_time_solve),
                    wall_time_analysis=float(res.wall_time_analysis), wall_time_call=call,
                    options=opts.to_dict())
     elif method == "scipy":
@@ -288,7 +289,10 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
                    wall_time_solve=r.wall_time_solve, details=r.extra)
     else:
         raise ValueError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
-    rec["wall_time_total"] = rec["wall_time_build"] + rec["wall_time_solve"]
+    # trms-id's initial simulation (numerical work before the graph is built) is its own column; the
+    # peers simulate inside their solve.
+    rec.setdefault("wall_time_init", 0.0)
+    rec["wall_time_total"] = rec["wall_time_init"] + rec["wall_time_build"] + rec["wall_time_solve"]
     rec["parameters"] = values
     rec["errors"] = parameter_errors(values, prob["truth"], prob["free"])
     rec["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -401,10 +405,12 @@ def summarise(runs: list[dict], quick: bool) -> dict:
         per_it = [s / i if s and i else None for s, i in zip(solve, it)]
         build = [r["methods"].get(m, {}).get("wall_time_build") for r in sweep]
         frac = [b / t_ if b is not None and t_ else None for b, t_ in zip(build, tot)]
+        init = [r["methods"].get(m, {}).get("wall_time_init") for r in sweep]
+        frac_init = [i / t_ if i is not None and t_ else None for i, t_ in zip(init, tot)]
         fit_tot = _power_law(sw["N"], tot)
         fit_it = _power_law(sw["N"], per_it)
         sw["methods"][m] = {"wall_time_total": tot, "iterations": it, "solve_time_per_iteration": per_it,
-                            "build_fraction": frac,
+                            "build_fraction": frac, "init_fraction": frac_init,
                             "exponent_total": fit_tot[0] if fit_tot else None,
                             "exponent_per_iteration": fit_it[0] if fit_it else None,
                             "prefactor_total": fit_tot[1] if fit_tot else None}
@@ -488,14 +494,15 @@ def _method_row(name: str, rec: dict, ratio: dict) -> str:
         status = st
         total = "—"
     err = rec.get("errors", {})
-    cells = [METHOD_LABELS[name], status, _fmt(rec.get("wall_time_build")), _fmt(rec.get("wall_time_solve")), total,
+    cells = [METHOD_LABELS[name], status, _fmt(rec.get("wall_time_init")), _fmt(rec.get("wall_time_build")),
+             _fmt(rec.get("wall_time_solve")), total,
              _fmt(rec.get("iterations")), _fmt(rec.get("peak_rss_mb"), ".0f"), _fmt(err.get("max_rel")),
              _fmt(err.get("rms_rel")), _fmt(ratio.get("time_over_baseline")), _fmt(ratio.get("time_over_trms_id"))]
     return "| " + " | ".join(cells) + " |"
 
 
-_HEADER = ("| method | status | build s | solve s | total s | iterations | peak RSS MB | max rel. err | "
-           "RMS rel. err | time / baseline | time / trms-id |\n|---|---|---|---|---|---|---|---|---|---|---|")
+_HEADER = ("| method | status | init s | build s | solve s | total s | iterations | peak RSS MB | max rel. err | "
+           "RMS rel. err | time / baseline | time / trms-id |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def to_markdown(results: dict) -> str:
@@ -526,8 +533,8 @@ def to_markdown(results: dict) -> str:
     sw = results["sweep"]
     if sw["runs"]:
         lines += [f"## Size sweep (trms.newton, Table 3 mode {SINGLE_MODE}, fixed record length, sample rate varied)", "",
-                  "| N | " + " | ".join(f"{METHOD_LABELS[m]} total s (iter)" for m in METHODS) + " | trms-id build share |",
-                  "|---|" + "---|" * (len(METHODS) + 1)]
+                  "| N | " + " | ".join(f"{METHOD_LABELS[m]} total s (iter)" for m in METHODS) + " | trms-id build share | trms-id initial-simulation share |",
+                  "|---|" + "---|" * (len(METHODS) + 2)]
         for k, n in enumerate(sw["N"]):
             cells = [str(n)]
             for m in METHODS:
@@ -538,8 +545,9 @@ def to_markdown(results: dict) -> str:
                     cells.append(f"{rec['status']}, ≈{_fmt(rec['extrapolated_time'])} extrap.")
                 else:
                     cells.append(rec.get("status", "—"))
-            frac = sw["methods"]["trms_id"]["build_fraction"][k]
-            cells.append(_fmt(None if frac is None else 100 * frac, ".1f") + ("%" if frac is not None else ""))
+            for key in ("build_fraction", "init_fraction"):
+                frac = sw["methods"]["trms_id"].get(key, [None] * len(sw["N"]))[k]
+                cells.append(_fmt(None if frac is None else 100 * frac, ".1f") + ("%" if frac is not None else ""))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
         for m in METHODS:

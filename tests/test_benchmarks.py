@@ -132,7 +132,9 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
                         "parameters", "errors", "success"):
                 assert key in rec, (name, key)
             assert rec["wall_time_build"] >= 0 and rec["wall_time_solve"] > 0
-            assert rec["wall_time_total"] == pytest.approx(rec["wall_time_build"] + rec["wall_time_solve"])
+            assert rec["wall_time_init"] >= 0
+            assert rec["wall_time_total"] == pytest.approx(rec["wall_time_init"] + rec["wall_time_build"]
+                                                           + rec["wall_time_solve"])
             assert rec["peak_rss_mb"] > rec["rss_after_import_mb"] * 0.99 > 10  # a real process measurement
             assert set(rec["parameters"]) == set(c["free"])
             err = rec["errors"]

@@ -80,7 +80,7 @@ def cmd_fit(args) -> int:
     table = MseTable.from_mapping(columns, labels, title="free-run MSE per split")
     status = "converged" if outcome.success else "FAILED"
     _print(f"{outcome.model.name}: solver {status} ({res.status}) after {res.iterations} iterations, "
-           f"{res.wall_time_build + res.wall_time_solve:.1f} s")
+           f"{res.wall_time_init + res.wall_time_build + res.wall_time_solve:.1f} s")
     _print(table.to_markdown())
     _print(f"run folder: {outcome.folder}")
     return 0 if outcome.success else 1

@@ -75,13 +75,17 @@ class IntegratorOptions:
 
 
 def transition(model: Model, h: float, opts: IntegratorOptions | None = None) -> ca.Function:
-    """The one-interval map ``step(x0, z0, u, p) -> (xf, zf)`` of ``model`` over ``h`` seconds."""
+    """The one-interval map ``step(x0, z0, u, p) -> (xf, zf)`` of ``model`` over ``h`` seconds.
+
+    Built once per (h, options) and kept on the model: simulation, estimation and analysis of the
+    same record then share one function instead of differentiating and compiling it again.
+    """
     opts = opts or IntegratorOptions()
     if not h > 0:
         raise ModelError(f"interval length must be positive, got {h!r}")
     if opts.method == "rk4":
-        return _rk4(model, h, opts.substeps)
-    return _sundials_or_collocation(model, h, opts)
+        return model._function(("transition", float(h), opts), lambda: _rk4(model, h, opts.substeps))
+    return model._function(("transition", float(h), opts), lambda: _sundials_or_collocation(model, h, opts))
 
 
 def _algebraic_solver(model: Model) -> ca.Function:

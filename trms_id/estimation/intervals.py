@@ -87,6 +87,8 @@ class IntervalFunctions:
         # SX only if every piece is SX: the RK4 step of an ODE / linear-in-z DAE is.
         self.sym = ca.SX if step.is_a("SXFunction") else ca.MX
         self._cache: dict[tuple[str, int], ca.Function] = {}
+        self._graphs: dict[int, tuple] = {}
+        self._sample_sens: ca.Function | None = None
         self._zsolve = self._output_algebraics()
 
     # --- pieces ---------------------------------------------------------------------------
@@ -148,12 +150,24 @@ class IntervalFunctions:
         e = ca.vertcat(*res)
         return xs, th, U, Y, x / scale, e
 
+    def _interval(self, length: int):
+        """``(xs, th, U, Y, xf, e, jac)`` of one interval, built once per length for all functions.
+
+        SX intervals come with their sensitivities ``jac = d[xf; e]/d[xs; th]`` (chained per
+        sample); the nominal, residual and Hessian functions use the same expressions, so the
+        graph is built once. MX intervals (integrator calls) return ``jac = None``.
+        """
+        if length not in self._graphs:
+            self._graphs[length] = (self._chained_sensitivities(length) if self.sym is ca.SX
+                                    else (*self._graph(length), None))
+        return self._graphs[length]
+
     # --- the functions ----------------------------------------------------------------------
     def nominal(self, length: int) -> ca.Function:
         """``interval(xs, th, U, Y) -> (xf, phi)`` with phi = 1/2 |e|^2."""
         key = ("nominal", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e = self._graph(length)
+            xs, th, U, Y, xf, e, _ = self._interval(length)
             self._cache[key] = ca.Function(f"interval_{length}", [xs, th, U, Y], [xf, 0.5 * ca.sumsqr(e)],
                                            ["xs", "th", "U", "Y"], ["xf", "phi"])
         return self._cache[key]
@@ -162,7 +176,7 @@ class IntervalFunctions:
         """``interval_res(xs, th, U, Y) -> (xf, e)``, e of size ny*L, sample-major (for checks)."""
         key = ("residuals", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e = self._graph(length)
+            xs, th, U, Y, xf, e, _ = self._interval(length)
             self._cache[key] = ca.Function(f"interval_res_{length}", [xs, th, U, Y], [xf, e],
                                            ["xs", "th", "U", "Y"], ["xf", "e"])
         return self._cache[key]
@@ -171,11 +185,11 @@ class IntervalFunctions:
         """``interval_gn(xs, th, U, Y) -> (xf, A, Hxx, Hxt, Htt, gx, gt, phi)`` (see module docstring)."""
         key = ("gn", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e = self._graph(length)
-            v = ca.vertcat(xs, th)
+            xs, th, U, Y, xf, e, jac = self._interval(length)
+            if jac is None:
+                # One Jacobian of [xf; e] so that both share the sensitivity sweep.
+                jac = ca.densify(ca.jacobian(ca.vertcat(xf, e), ca.vertcat(xs, th)))
             nx = self.nx
-            # One Jacobian of [xf; e] so that both share the sensitivity sweep.
-            jac = ca.densify(ca.jacobian(ca.vertcat(xf, e), v))
             A = jac[:nx, :]
             je = jac[nx:, :]
             # Only the needed triangle is requested; SX evaluates just the entries an output uses.
@@ -188,11 +202,61 @@ class IntervalFunctions:
                 ["xs", "th", "U", "Y"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"])
         return self._cache[key]
 
+    def _sample_sensitivity(self) -> ca.Function:
+        """One sample with forward sensitivities: ``(x, S, th, u, y) -> (x_next, S_next, e, Je)``.
+
+        ``S = dx/dv`` for ``v = [xs; th]``. Differentiating one sample and chaining the small
+        Jacobians ``S_next = F_x S + [0, F_th]``, ``Je = E_x S + [0, E_th]`` builds the interval's
+        sensitivities about twice as fast as differentiating the whole interval graph, and the
+        result has fewer operations (measured on trms.newton, 10 samples: 13 ms vs 25 ms to build,
+        24 k vs 41 k instructions), because the products keep the sparsity of each step's Jacobian.
+        """
+        if self._sample_sens is None:
+            m, S_ = self.model, ca.SX
+            x = S_.sym("x", self.nx)
+            S = S_.sym("S", self.nx, self.nv)
+            th = S_.sym("th", self.nth)
+            u = S_.sym("u", m.nu)
+            yref = S_.sym("y", self.ny)
+            p = self._parameters(th)
+            # The SX path is an explicit method (RK4), which ignores the algebraic guess; output
+            # algebraics are explicit functions of (x, u, p).
+            z = self._zsolve(x, u, p) if self._zsolve is not None else S_(0, 1)
+            zguess = ca.DM(m.z0) if m.is_dae else ca.DM(0, 1)
+            x_next, _ = self.step(x, zguess, u, p)
+            e = ca.DM(self.sqrt_weights) * (m.f_out(x, z, u, p)[self.output_index] - yref)
+            local = ca.vertcat(x, th)
+            lift = ca.vertcat(S, ca.horzcat(S_(self.nth, self.nx), S_.eye(self.nth)))  # dv_local/dv
+            S_next = ca.mtimes(ca.jacobian(x_next, local), lift)
+            je = ca.mtimes(ca.jacobian(e, local), lift)
+            self._sample_sens = ca.Function("sample_sens", [x, S, th, u, yref], [x_next, S_next, e, je])
+        return self._sample_sens
+
+    def _chained_sensitivities(self, length: int):
+        """(xs, th, U, Y, xf scaled, e, d[xf; e]/d[xs; th]) of one interval from chained sample sensitivities."""
+        f = self._sample_sensitivity()
+        S_ = ca.SX
+        xs = S_.sym("xs", self.nx)
+        th = S_.sym("th", self.nth)
+        U = S_.sym("U", self.model.nu, length)
+        Y = S_.sym("Y", self.ny, length)
+        scale = ca.DM(self.x_scale)
+        x = xs * scale
+        S = ca.horzcat(ca.diag(scale), S_(self.nx, self.nth))
+        es, jes = [], []
+        for j in range(length):
+            x, S, e_j, je_j = f(x, S, th, U[:, j], Y[:, j])
+            es.append(e_j)
+            jes.append(je_j)
+        inv = ca.DM(1.0 / self.x_scale)
+        jac = ca.densify(ca.vertcat(ca.mtimes(ca.diag(inv), S), *jes))
+        return xs, th, U, Y, x * inv, ca.vertcat(*es), jac
+
     def exact_hessian(self, length: int) -> ca.Function:
         """``interval_hess(xs, th, U, Y, lam, sigma) -> (Hxx, Hxt, Htt)``: Hessian of sigma*phi + lam·xf."""
         key = ("exact", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e = self._graph(length)
+            xs, th, U, Y, xf, e, _ = self._interval(length)
             S = self.sym
             lam = S.sym("lam", self.nx)
             sigma = S.sym("sigma")

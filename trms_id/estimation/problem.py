@@ -15,7 +15,7 @@ from ..errors import EstimationError, ModelError
 from ..integrators import transition
 from ..models.base import Model
 from ..params import ParameterSet
-from ..simulation import simulate
+from ..simulation import simulate_states
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
@@ -79,6 +79,7 @@ class EstimationProblem:
         self._rate_cache: dict[tuple[str, int], np.ndarray] = {}
         self._measured_cache: dict[tuple[str, ...], tuple] = {}
         self.wall_time_build = math.nan
+        self.wall_time_init = math.nan
 
     # --- validation ---------------------------------------------------------------------------
     def _resolve_parameters(self, parameters) -> ParameterSet:
@@ -226,7 +227,7 @@ class EstimationProblem:
         """(N, nx) state guess: data where states are measured, else a simulation from the guess."""
         m = self.model
         try:
-            X = simulate(m, exp.t, exp.u, p_full, x0, self.options.integrator).x
+            X = simulate_states(m, exp.t, exp.u, p_full, x0, self.options.integrator)
         except (ModelError, RuntimeError) as exc:
             log.info("initial simulation of %s failed (%s); nodes start at x0", exp.name, exc)
             X = np.tile(x0, (exp.n, 1))
@@ -268,6 +269,10 @@ class EstimationProblem:
         # Node states enter as x/x_scale with x_scale the RMS of the initial trajectory, so that
         # angles (0.1 rad), rotor speeds (100 rad/s) and positions (mm) are all O(1) variables.
         self._x_scale = np.where(np.isfinite(rms) & (rms > 0), rms, 1.0)
+        # The initial simulation is numerical work (it is repeated for every multistart); the rest of
+        # build() is graph construction: symbolic functions, NLP sparsity and the solver.
+        t_graph = time.perf_counter()
+        self.wall_time_init = t_graph - t0
         steps: dict[float, ca.Function] = {}
         fns: dict[tuple, IntervalFunctions] = {}
         grids = []
@@ -313,7 +318,7 @@ class EstimationProblem:
         except RuntimeError as exc:
             raise EstimationError(f"options: IPOPT solver could not be created: {exc}") from None
         self._built = True
-        self.wall_time_build = time.perf_counter() - t0
+        self.wall_time_build = time.perf_counter() - t_graph
 
     def _theta_index(self, e: int) -> list[int]:
         """Model parameter index set by each NLP parameter variable in experiment e (-1: not used there)."""
@@ -561,7 +566,8 @@ class EstimationProblem:
                                       None if gaps is None else float(gaps[e]), own.get(e, {})))
         return EstimationResult(
             success=rec.success, status=rec.status, message=message, iterations=rec.iterations, cost=rec.cost,
-            wall_time_build=self.wall_time_build, wall_time_solve=t_solve, parameters=fitted,
+            wall_time_build=self.wall_time_build, wall_time_solve=t_solve, wall_time_init=self.wall_time_init,
+            parameters=fitted,
             estimates=tuple(estimates), covariance=cov, correlation=corr,
             covariance_names=tuple(self._theta_labels), identifiability=unc.report,
             experiments=tuple(fits), starts=tuple(records), method=opts.method, hessian=opts.hessian,

@@ -142,6 +142,8 @@ class EstimationResult:
     sigma2: float = math.nan
     history: tuple[IterationInfo, ...] = field(default=(), repr=False)
     wall_time_analysis: float = 0.0
+    #: initial simulation and node guesses before the graph is built (s); 0 when not measured
+    wall_time_init: float = 0.0
 
     # --- convenience views ------------------------------------------------------------------
     @property
@@ -181,8 +183,8 @@ class EstimationResult:
         return {
             "success": self.success, "status": self.status, "message": self.message,
             "iterations": self.iterations, "cost": _safe(self.cost),
-            "wall_time_build": self.wall_time_build, "wall_time_solve": self.wall_time_solve,
-            "wall_time_analysis": self.wall_time_analysis,
+            "wall_time_init": self.wall_time_init, "wall_time_build": self.wall_time_build,
+            "wall_time_solve": self.wall_time_solve, "wall_time_analysis": self.wall_time_analysis,
             "method": self.method, "hessian": self.hessian, "n_residuals": self.n_residuals, "dof": self.dof,
             "sigma2": _safe(self.sigma2),
             "parameters": self.parameters.to_dict(),
@@ -200,7 +202,8 @@ class EstimationResult:
         lines = [f"Estimation ({self.method}, {self.hessian} Hessian): "
                  f"{'converged' if self.success else 'FAILED'} — {self.status}, {self.iterations} iterations",
                  f"  cost = {self.cost:.6g} (½Σw·r², {self.n_residuals} residuals, dof {self.dof}, "
-                 f"σ̂² = {self.sigma2:.4g}); build {self.wall_time_build:.2f} s, solve {self.wall_time_solve:.2f} s"]
+                 f"σ̂² = {self.sigma2:.4g}); initial simulation {self.wall_time_init:.2f} s, "
+                 f"graph build {self.wall_time_build:.2f} s, solve {self.wall_time_solve:.2f} s"]
         if len(self.starts) > 1:
             costs = ", ".join(f"{s.cost:.4g}{'' if s.success else '!'}" for s in self.starts)
             lines.append(f"  multistart costs: {costs}")

@@ -104,8 +104,8 @@ def write_fit_outputs(folder: Path, cfg, model, result, evaluation: dict, loaded
         "structure": model.structure,
         "success": bool(result.success),
         "solver": {"status": result.status, "message": result.message, "iterations": result.iterations,
-                   "cost": result.cost, "wall_time_build": result.wall_time_build,
-                   "wall_time_solve": result.wall_time_solve},
+                   "cost": result.cost, "wall_time_init": result.wall_time_init,
+                   "wall_time_build": result.wall_time_build, "wall_time_solve": result.wall_time_solve},
         "parameters": rows,
         "initial_states": {e.name: dict(e.x0) for e in result.experiments},
         "held_out_initial_states": {name: {"x0": rec.get("x0"), "source": rec.get("x0_source")}
@@ -155,7 +155,8 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
     status = "converged" if result.success else "**solver failed**"
     lines = [f"# {title}", "",
              f"Solver: {status} — {result.status} after {result.iterations} iterations; "
-             f"graph build {result.wall_time_build:.2f} s, solve {result.wall_time_solve:.2f} s; "
+             f"initial simulation {result.wall_time_init:.2f} s, graph build {result.wall_time_build:.2f} s, "
+             f"solve {result.wall_time_solve:.2f} s; "
              f"final cost {result.cost:.6g}.", ""]
     lines += ["## Parameters", ""]
     table_rows = []
