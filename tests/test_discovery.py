@@ -1,10 +1,20 @@
 """Discovery loop, reduced CI version of the undeclared-effect benchmark (issue 5).
 
-On the 1-DOF horizontal TRMS (yaw, σ = 1 mrad, 50 Hz, 15 s records, 2 train / 1 validation / 1 test):
-every injected effect at s = 10 is ranked first (output-space score test) and accepted, with test error
-within 25 % of the oracle refit of the true structure; no negative control accepts an effect. Plus the
-score test's AD sensitivities against finite differences and the decoy / ambiguity selection rules.
-The full benchmark (s = 3 and 10, several seeds) is experiments/bench_discovery.py.
+On the 1-DOF horizontal TRMS (yaw, σ = 1 mrad, 50 Hz, 15 s records, 2 train / 1 validation / 1 test), the
+2-DOF TRMS (T3, T4; 10 s records) and the MEMS gyro (G1–G3; 40 drive periods): every injected effect at
+s = 10 is ranked first (output-space score test) and accepted, with test error within 25 % of the oracle
+refit of the true structure (per output); G2 is ``ambiguous {G2, RB}`` with the separating experiment named;
+no negative control accepts an effect. Plus the re-test of earlier additions (discovery.md §1.8), the score
+test's AD sensitivities against finite differences and the decoy / ambiguity selection rules. The full
+benchmarks (s = 3 and 10, several seeds) are experiments/bench_discovery{,_2dof,_gyro}.py.
+
+How much of the 25 % oracle margin is slack (the margin was chosen after seeing results): over the full
+benchmarks (3 seeds × s ∈ {3, 10}, experiments/results/bench_discovery{,_2dof,_gyro}.md), the ratio of the
+test score (Σ MSE/σ²) after discovery to the oracle refit, over the cases where the injected effect was found:
+s = 10, 27 cases: min 0.934, median 1.000, 90 % quantile 1.040, max 1.144 (T5h seed 2: the thrust-lag model of
+a transport delay); s = 3, 19 cases: min 0.988, median 1.000, 90 % quantile 1.016, max 1.042. Ratios below 1 are
+oracle refits that ended in a slightly worse optimum. So 1.25 leaves ~0.1 above the worst case measured; a
+margin of 1.10 would fail the T5h seed-2 case; the CI cases (seed 0) lie at 0.94–1.05 (per output, 2-DOF: ≤ 1.022).
 """
 
 import json
@@ -13,7 +23,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from trms_id.analysis.bench import CONTROLS, EFFECTS, NOMINAL, estimation_options, make_scenario, run_case
+from trms_id.analysis.bench import (CONTROLS, EFFECTS, GYRO_TRUTH, NOMINAL, TWO_DOF_TRUTH, discovery_options,
+                                    estimation_options, gyro_case, make_scenario, run_case, size_effect, two_dof_case)
 
 
 @pytest.mark.slow
@@ -32,6 +43,97 @@ def test_injected_effect_found_top1_and_close_to_oracle(effect):
 def test_negative_control_accepts_nothing(control):
     rec = run_case(make_scenario(None, seed=0, control=control))
     assert rec["found"] == [] and rec["verdict"] == "nothing_missing", rec
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", list(TWO_DOF_TRUTH))
+def test_two_dof_effect_found_top1_and_close_to_oracle(effect):
+    """2-DOF TRMS: T3 (gyroscopic torque on pitch) and T4 (main-rotor spin-up reaction on yaw, library T4i)."""
+    rec = two_dof_case(effect, 10.0, seed=0)
+    assert rec["top1_correct"] and rec["rank_true"] == 1, rec["ranking"]
+    assert rec["verdict"] == "found" and rec["correct"], rec
+    for o, ratio in rec["after_oracle_ratio_per_output"].items():
+        assert ratio <= 1.25, (o, rec)
+    assert rec["achieved_fraction"] > 0.9, rec
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", [e for e in GYRO_TRUTH if e != "G2"])
+def test_gyro_effect_found_top1_and_close_to_oracle(effect):
+    """MEMS gyro: G1 (quadrature stiffness coupling) and G3 (Euler term Ω̇·θ_z, only on the changing-rate record)."""
+    rec = gyro_case(effect, 10.0, seed=0)
+    assert rec["top1"] == effect and rec["rank_true"] == 1, rec["ranking"]
+    assert rec["verdict"] == "found" and rec["found"][:1] == [effect], rec
+    assert rec["test_mse_after"]["theta_x"] <= 1.25 * rec["test_mse_oracle_per_output"]["theta_x"], rec
+    assert rec["param_rel_error"] < 0.05, rec  # exact structure in the library: the coefficient is recovered
+
+
+@pytest.mark.slow
+def test_gyro_zero_rate_output_is_ambiguous_with_a_rate_bias(tmp_path):
+    """G2 (damping coupling ν_xz drive → sense) is reported ``ambiguous {G2, RB}`` with the flip experiment named.
+
+    No scenario with the models we have separates them, so none is asserted ``found``: the sense equation
+    is θ̈_x = … − (J_zz/J_xx)·θ̇_z·Ω_y − ν_xz·θ̇_z, and a platform-rate offset b turns Ω_y into Ω_y + b, which
+    adds −(J_zz/J_xx)·b·θ̇_z — the same column θ̇_z with a constant coefficient, for *any* rate profile Ω_y(t)
+    (constant, sine or steps) and any drive amplitude. Only a record in which the offset changes sign relative
+    to the sensor (sensor flipped on the rate table) tells them apart, and neither gyro.nonlinear nor the RB
+    term (γ·θ̇_z, one γ for all records) has a mounting sign to express it.
+    """
+    from trms_id.reporting.discovery_report import write_discovery
+
+    rec, res = gyro_case("G2", 10.0, seed=0, oracle=False, return_result=True)
+    assert rec["top1"] in ("G2", "RB"), rec["ranking"]
+    assert rec["verdict"] == "ambiguous" and set(rec["ambiguous"]) == {"G2", "RB"} and rec["found"] == [], rec
+    assert "flipped" in rec["separating"], rec["separating"]
+    write_discovery(tmp_path, res, plots=False)
+    on_disk = json.loads((tmp_path / "discovery.json").read_text())
+    assert on_disk["verdict"] == "ambiguous" and "flipped" in on_disk["separating_experiment"]
+    report = (tmp_path / "report.md").read_text()
+    assert "**ambiguous** between" in report and "flipped" in report
+
+
+@pytest.mark.slow
+def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
+    """§1.8: a yaw stopper (limit 0.25 rad) seeded as an earlier discovery absorbs part of a cubic cable torque
+    (its k is far from 0 in the seeded nominal fit); once T2 is accepted, the model without the stopper is as
+    good — the LR test and the validation rule fail — so it is dropped and recorded."""
+    from trms_id.analysis.discovery import discover
+    from trms_id.reporting.discovery_report import write_discovery
+
+    sc = make_scenario("T2", 10.0, seed=0)
+    opt = discovery_options()
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt,
+                   initial_additions=[("T7h", {"limit": 0.25})])
+    k0 = {e.name: e for e in res.nominal_result.estimates}["k_stop_h"]
+    assert k0.interval95[0] > 0, k0  # the seeded stopper was significant before T2 was found
+    assert res.verdict == "found" and res.found == ("T2",) and res.initial == ("T7h",)
+    assert [d.name for d in res.dropped] == ["T7h"]
+    d = res.dropped[0]
+    assert d.iteration == 0 and not d.kept and (d.lr_p_adjusted >= opt.alpha or d.val_drop < opt.min_improvement)
+    assert [a["kind"] for a in res.final_spec.add] == ["cable.cubic"]
+    assert "k_stop_h" not in res.final_model.parameters.names
+    write_discovery(tmp_path, res, plots=False)
+    on_disk = json.loads((tmp_path / "discovery.json").read_text())
+    assert [(x["name"], x["iteration"]) for x in on_disk["dropped"]] == [("T7h", 0)]
+    assert {"lr_stat", "lr_p", "lr_p_adjusted", "val_drop"} <= set(on_disk["dropped"][0])
+    assert "**dropped**" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_two_real_effects_are_both_kept():
+    """Truth with Coulomb friction and a cubic cable; Coulomb seeded as an earlier discovery, T2 found by the
+    loop: the re-test of Coulomb against the model with T2 passes, nothing is dropped."""
+    from trms_id.analysis.discovery import discover
+
+    entry = {"kind": "friction.coulomb", "at": "yaw", "viscous": False, "fc": size_effect("T1h", 10.0), "width": 0.01}
+    sc = make_scenario("T2", 10.0, seed=0, extra_truth=(entry,))
+    opt = discovery_options()
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt,
+                   initial_additions=[("T1h", {"width": 0.01})])
+    assert res.found == ("T2",) and res.dropped == ()
+    assert sorted(a["kind"] for a in res.final_spec.add) == ["cable.cubic", "friction.coulomb"]
+    (rt,) = res.iterations[0].retests
+    assert rt.name == "T1h" and rt.kept and rt.lr_p_adjusted < opt.alpha and rt.val_drop >= opt.min_improvement
 
 
 def test_score_sensitivities_match_finite_differences():

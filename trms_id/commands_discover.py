@@ -10,10 +10,11 @@ def _print(*args) -> None:
     print(*args, file=sys.stdout)
 
 
-def run_discover(config, out: Path | None = None, *, options=None):
+def run_discover(config, out: Path | None = None, *, options=None, initial_additions=()):
     """Config → nominal model, data splits → :func:`~trms_id.analysis.discovery.discover` → run folder.
 
-    Returns ``(folder, DiscoveryResult)``.
+    ``initial_additions``: effects found by an earlier run (names or (name, shape) pairs), re-tested after
+    each new acceptance (discovery.md §1.8). Returns ``(folder, DiscoveryResult)``.
     """
     from .analysis.discovery import DiscoveryOptions, ModelSpec, discover
     from .config import load_config
@@ -35,7 +36,8 @@ def run_discover(config, out: Path | None = None, *, options=None):
     write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
     write_status(folder, "running")
     try:
-        res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions())
+        res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions(),
+                       initial_additions=initial_additions)
     except Exception as exc:
         write_status(folder, "error", f"{type(exc).__name__}: {exc}")
         raise
@@ -55,9 +57,12 @@ def cmd_discover(args) -> int:
 
     opts = DiscoveryOptions(max_additions=args.max_additions, top_k=args.top_k,
                             library=tuple(args.library) if args.library else None)
-    folder, res = run_discover(args.config, Path(args.out) if args.out else None, options=opts)
+    folder, res = run_discover(args.config, Path(args.out) if args.out else None, options=opts,
+                               initial_additions=tuple(args.previous or ()))
     _print(f"verdict: {res.verdict}" + (f" ({', '.join(res.found)})" if res.found else "")
            + (f" ({', '.join(res.ambiguous)}; separate with: {res.separating})" if res.ambiguous else ""))
+    for d in res.dropped:
+        _print(f"  dropped {d.name} (earlier addition no longer significant: {'; '.join(d.reasons)})")
     for split in ("train", "validation", "test"):
         b, a = res.before.mse(split), res.after.mse(split)
         if b:
@@ -71,18 +76,33 @@ def cmd_discover(args) -> int:
     return 0 if res.final_result.success else 1
 
 
+#: benchmark suites: script in experiments/ and the arguments of its reduced (--quick) run
+_BENCH_SUITES = {
+    "yaw": ("bench_discovery.py", ["--quick"]),
+    "2dof": ("bench_discovery_2dof.py", ["--strengths", "10", "--seeds", "1"]),
+    "gyro": ("bench_discovery_gyro.py", ["--strengths", "10", "--seeds", "1"]),
+}
+
+
 def cmd_bench_discovery(args) -> int:
+    """Run the undeclared-effect benchmark suites (experiments/bench_discovery*.py) one after the other."""
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "experiments" / "bench_discovery.py"
-    if not path.is_file():
-        from .errors import ConfigError
+    from .errors import ConfigError
 
-        raise ConfigError(f"bench-discovery: benchmark script {path} not found (run from a source checkout)")
-    spec = importlib.util.spec_from_file_location("bench_discovery", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    argv = ["--quick"] if args.quick else []
-    if args.out:
-        argv += ["--out", args.out]
-    return mod.main(argv)
+    suites = list(_BENCH_SUITES) if args.suite == "all" else [args.suite]
+    rc = 0
+    for suite in suites:
+        script, quick_args = _BENCH_SUITES[suite]
+        path = Path(__file__).resolve().parents[1] / "experiments" / script
+        if not path.is_file():
+            raise ConfigError(f"bench-discovery: benchmark script {path} not found (run from a source checkout)")
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        argv = list(quick_args) if args.quick else []
+        if args.out:
+            argv += ["--out", args.out if len(suites) == 1 else f"{args.out}_{suite}"]
+        _print(f"== bench-discovery: {suite} ({script}) ==")
+        rc = max(rc, mod.main(argv) or 0)
+    return rc

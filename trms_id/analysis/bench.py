@@ -1,9 +1,18 @@
 """Undeclared-effect benchmark scenarios (issue 5): data with an effect the fit config does not declare, and negative controls.
 
-Every scenario uses the 1-DOF horizontal TRMS (``trms.horizontal``, yaw, 50 Hz, 15 s records) with a
-viscous-only yaw friction as the nominal structure; train = two experiments, validation = one, test = one,
-all seeded. Effects are sized by the strength s = RMS(y_with − y_without)/σ on the first training input
-(clean), by scaling the effect parameter.
+Three families, each with train = two experiments, validation = one, test = one, all seeded:
+
+* 1-DOF horizontal TRMS (``trms.horizontal``, yaw, 50 Hz, 15 s records) with viscous-only yaw friction as
+  the nominal structure (T1h, T2, T5h, T6h, T7h; :func:`make_scenario`, :func:`run_case`);
+* 2-DOF TRMS (``trms.newton``) without the gyroscopic torque and the rotor → beam couplings (T3, T4;
+  :func:`two_dof_case`);
+* MEMS rate gyro (``gyro.nonlinear``, ideal drive, θ_x measured) without couplings (G1, G2, G3;
+  :func:`gyro_case`).
+
+Effects are sized by the strength s = RMS(y_with − y_without)/σ on one training input (clean), by scaling the
+effect parameter. Negative controls (``CONTROLS``): white noise, encoder quantisation, AR(1) noise, a
+declared parameter perturbed within its bounds, sample-time jitter. :func:`summarise` and
+:func:`summary_markdown` turn records of any family into the benchmark tables.
 """
 
 from __future__ import annotations
@@ -17,11 +26,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..data import Dataset
 from ..estimation import EstimationOptions, Experiment, estimate
 from ..inputs import generate
 from ..integrators import IntegratorOptions
-from ..models.registry import build_model
 from ..noise import corrupt
 from ..simulation import simulate
 from .discovery import DiscoveryOptions, ModelSpec, evaluate_splits
@@ -136,10 +143,17 @@ def size_effect(effect: str, s: float) -> float:
     return float(theta)
 
 
-def make_scenario(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None) -> Scenario:
-    """Build the data and the nominal/oracle structures of one case (``effect`` or a negative ``control``)."""
+def make_scenario(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None,
+                  extra_truth: Sequence[Mapping[str, Any]] = ()) -> Scenario:
+    """Build the data and the nominal/oracle structures of one case (``effect`` or a negative ``control``).
+
+    ``extra_truth``: further ``add`` entries (with their values) present in the truth besides ``effect`` —
+    for cases with two undeclared effects; they are in neither the nominal nor the oracle structure.
+    """
     theta = size_effect(effect, strength) if effect else 0.0
     tspec, over, delay, oracle_spec, sym = _truth(effect, theta)
+    for entry in extra_truth:
+        tspec = tspec.with_added(entry)
     truth_model = tspec.build()
     nominal = NOMINAL.build()
     truth_params = dict(over)
@@ -223,6 +237,9 @@ def run_case(sc: Scenario) -> dict:
     rec = {"name": sc.name, "effect": sc.effect, "strength": sc.strength, "seed": sc.seed,
            "theta_true": sc.truth["theta"], "verdict": res.verdict, "found": list(res.found),
            "ambiguous": list(res.ambiguous), "top1": res.top_candidate,
+           "top1_correct": sc.effect is not None and res.top_candidate == sc.effect,
+           "correct": list(res.found[:1]) == [sc.effect] if sc.effect else not res.found,
+           "dropped": [d.name for d in res.dropped],
            "rank_true": None, "test_score_before": before, "test_score_after": after,
            "test_mse_before": res.before.mse("test").get("alpha_h"), "test_mse_after": res.after.mse("test").get("alpha_h"),
            "wall_time": wall, "solver_success": bool(res.final_result.success and res.nominal_result.success)}
@@ -232,31 +249,456 @@ def run_case(sc: Scenario) -> dict:
     if ora is not None:
         rec["test_mse_oracle"] = ora["mse"]["test"].get("alpha_h")
         rec["test_score_oracle"] = ora["score_test"]
-        den = before - ora["score_test"]
-        rec["achieved_fraction"] = (before - after) / den if den > 0 else None
+        rec.update(_oracle_fields(before, after, ora["score_test"], res.after.mse("test"), ora["mse"]["test"]))
         if res.accepted and res.accepted[0].candidate.effect.name == sc.effect:
             est = res.accepted[0].effect_estimates()
             truth = sc.truth["theta"]
             if est and sc.effect in ("T1h", "T2", "T7h"):
+                rec["effect_estimate"] = est[0]["value"]
                 rec["param_rel_error"] = abs(est[0]["value"] - truth) / abs(truth)
     return rec
 
 
 def run_grid(run: Callable[[str, float, int], dict], effects: Sequence[str], strengths: Sequence[float],
              seeds: int, out: Path, markdown: Callable[[list[dict]], str],
-             progress: Callable[[dict], None] | None = None) -> list[dict]:
-    """Run every (seed, strength, effect) case; ``<out>.json`` and ``<out>.md`` are rewritten after each case,
-    so a long benchmark that is stopped keeps what it finished. ``progress`` receives each record."""
+             progress: Callable[[dict], None] | None = None, *, controls: Sequence[str] = (),
+             run_control: Callable[[str, int], dict] | None = None,
+             summary: Callable[[list[dict]], dict] | None = None) -> list[dict]:
+    """Run every (seed, strength, effect) case and, per seed, every negative control; ``<out>.json`` and
+    ``<out>.md`` are rewritten after each case, so a long benchmark that is stopped keeps what it finished
+    (seed by seed: a partial run is a complete first pass). ``progress`` receives each record; ``summary``
+    (e.g. :func:`summarise`) is stored next to the records in the JSON."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
+    planned = seeds * (len(strengths) * len(effects) + (len(controls) if run_control else 0))
+    t0 = time.perf_counter()
+
+    def write() -> None:
+        doc: dict = {"records": records}
+        if summary is not None:
+            doc = {"summary": {**summary(records), "cases_done": len(records), "cases_planned": planned,
+                               "complete": len(records) == planned, "elapsed": time.perf_counter() - t0},
+                   "records": records}
+        out.with_suffix(".json").write_text(json.dumps(doc, indent=2, default=str))
+        out.with_suffix(".md").write_text(markdown(records))
+
     for seed in range(seeds):
-        for s in strengths:
-            for effect in effects:
-                rec = run(effect, s, seed)
-                records.append(rec)
-                if progress is not None:
-                    progress(rec)
-                out.with_suffix(".json").write_text(json.dumps({"records": records}, indent=2, default=str))
-                out.with_suffix(".md").write_text(markdown(records))
+        jobs = [(e, s) for s in strengths for e in effects] + ([(None, c) for c in controls] if run_control else [])
+        for effect, s in jobs:
+            rec = run(effect, s, seed) if effect is not None else run_control(s, seed)
+            records.append(rec)
+            if progress is not None:
+                progress(rec)
+            write()
     return records
+
+
+# --- common record fields and the summary ---------------------------------------------------------------
+
+def _oracle_fields(before: float, after: float, oracle: float, mse_after: Mapping[str, float],
+                   mse_oracle: Mapping[str, float]) -> dict:
+    """Fraction of the achievable improvement and after/oracle ratios (scores Σ MSE/σ²; MSE per output)."""
+    den = before - oracle
+    return {"test_score_oracle": oracle, "test_mse_oracle_per_output": dict(mse_oracle),
+            "achieved_fraction": (before - after) / den if den > 0 else None,
+            "after_oracle_ratio": after / oracle if oracle > 0 else None,
+            "after_oracle_ratio_per_output": {o: mse_after[o] / v for o, v in mse_oracle.items() if v > 0}}
+
+
+def summarise(records: Sequence[dict]) -> dict:
+    """Benchmark summary from case records (any of the three families).
+
+    A record carries ``effect`` (None for a negative control, then ``control``), ``strength``, ``verdict``,
+    ``found``, ``ambiguous``, ``top1_correct``, ``correct`` (the verdict the spec calls right), and optionally
+    ``achieved_fraction``, ``param_rel_error``, ``after_oracle_ratio``, ``solver_success``, ``wall_time``.
+    """
+    keyed: dict[str, dict[str, list]] = {}
+    confusion: dict[str, dict[str, int]] = {}
+    for r in records:
+        if r["effect"] is None:
+            continue
+        k = keyed.setdefault(f"{r['effect']}@s={r['strength']:g}", {})
+        k.setdefault("top1", []).append(bool(r["top1_correct"]))
+        k.setdefault("correct", []).append(bool(r["correct"]))
+        for f in ("achieved_fraction", "param_rel_error", "after_oracle_ratio"):
+            if r.get(f) is not None:
+                k.setdefault(f, []).append(float(r[f]))
+        row = confusion.setdefault(r["effect"], {})
+        col = "ambiguous" if r["verdict"] == "ambiguous" else (r["found"][0] if r["found"] else "nothing")
+        row[col] = row.get(col, 0) + 1
+    per = {key: {"cases": len(v["top1"]), "top1": float(np.mean(v["top1"])), "correct": float(np.mean(v["correct"])),
+                 **{f: float(np.mean(v[f])) for f in ("achieved_fraction", "param_rel_error") if v.get(f)},
+                 **({"after_oracle_ratio_median": float(np.median(v["after_oracle_ratio"])),
+                     "after_oracle_ratio_max": float(np.max(v["after_oracle_ratio"]))}
+                    if v.get("after_oracle_ratio") else {})}
+           for key, v in keyed.items()}
+    neg = [r for r in records if r["effect"] is None]
+    ratios = [float(r["after_oracle_ratio"]) for r in records
+              if r["effect"] is not None and r.get("correct") and r["verdict"] == "found"
+              and r.get("after_oracle_ratio") is not None]
+    return {"per_effect": per, "confusion": confusion,
+            "fdr_negative_controls": float(np.mean([bool(r["found"]) for r in neg])) if neg else None,
+            "negative_controls": len(neg),
+            "solver_success": float(np.mean([bool(r.get("solver_success")) for r in records])) if records else None,
+            "wall_time_mean": float(np.mean([r["wall_time"] for r in records])) if records else None,
+            "wall_time_total": float(np.sum([r["wall_time"] for r in records])) if records else None,
+            "after_oracle_ratio_found": ({"n": len(ratios), "min": min(ratios), "median": float(np.median(ratios)),
+                                          "q90": float(np.quantile(ratios, 0.9)), "max": max(ratios)}
+                                         if ratios else None)}
+
+
+def _f(v: Any, spec: str = ".3g") -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], notes: Sequence[str] = ()) -> str:
+    """Markdown of :func:`summarise` plus one row per case."""
+    lines = [f"# {title}", "", "| effect@strength | cases | top-1 | correct verdict | fraction of oracle improvement | "
+             "after/oracle test score (median, max) | param. rel. error |", "|---|---|---|---|---|---|---|"]
+    for key, v in summary["per_effect"].items():
+        lines.append(f"| {key} | {v['cases']} | {v['top1']:.2f} | {v['correct']:.2f} | "
+                     f"{_f(v.get('achieved_fraction'))} | {_f(v.get('after_oracle_ratio_median'), '.3f')}, "
+                     f"{_f(v.get('after_oracle_ratio_max'), '.3f')} | {_f(v.get('param_rel_error'))} |")
+    fdr = summary["fdr_negative_controls"]
+    lines += ["", f"False-discovery rate on negative controls: {_f(fdr, '.2f')} ({summary['negative_controls']} cases)."]
+    ra = summary.get("after_oracle_ratio_found")
+    if ra:
+        lines += ["", f"After/oracle test score over the {ra['n']} correctly found cases: min {ra['min']:.3f}, "
+                      f"median {ra['median']:.3f}, 90 % quantile {ra['q90']:.3f}, max {ra['max']:.3f} "
+                      "(the CI margin is 1.25)."]
+    lines += ["", f"Solver success {_f(summary['solver_success'], '.2f')}; mean wall time "
+                  f"{_f(summary['wall_time_mean'], '.1f')} s per case (total {_f(summary['wall_time_total'], '.0f')} s).",
+              ""] + list(notes)
+    lines += ["", "## Confusion matrix (rows: injected effect; columns: verdict)", ""]
+    cols = sorted({c for row in summary["confusion"].values() for c in row} - {"ambiguous", "nothing"})
+    cols += ["ambiguous", "nothing"]
+    lines += ["| injected | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for eff, row in summary["confusion"].items():
+        lines.append(f"| {eff} | " + " | ".join(str(row.get(c, 0)) for c in cols) + " |")
+    lines += ["", "## Cases", "", "| case | verdict | found / ambiguous set | top-1 | rank of truth | θ true | θ estimate | "
+              "test score before | after | oracle | wall time s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        named = ", ".join(r["found"]) or (("{" + ", ".join(r["ambiguous"]) + "}") if r.get("ambiguous") else "—")
+        lines.append(f"| {r['name']} | {r['verdict']} | {named} | {r['top1']} | {_f(r.get('rank_true'), 'd')} | "
+                     f"{_f(r.get('theta_true'))} | {_f(r.get('effect_estimate'))} | {_f(r.get('test_score_before'))} | "
+                     f"{_f(r.get('test_score_after'))} | {_f(r.get('test_score_oracle'))} | {r['wall_time']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _discovery_fields(res, effect: str | None, correct_names: Sequence[str], sigma: Mapping[str, float]) -> dict:
+    """Outcome fields shared by the 2-DOF and gyro records."""
+    cands = res.iterations[0].candidates if res.iterations else ()
+    names = [c.effect.name for c in cands]
+    return {"verdict": res.verdict, "found": list(res.found), "ambiguous": list(res.ambiguous),
+            "separating": res.separating, "top1": res.top_candidate,
+            "top1_correct": effect is not None and res.top_candidate in correct_names,
+            "rank_true": min((names.index(n) + 1 for n in correct_names if n in names), default=None),
+            "ranking": [(c.effect.name, c.score) for c in cands],
+            "dropped": [d.name for d in res.dropped],
+            "test_score_before": res.before.score("test", sigma), "test_score_after": res.after.score("test", sigma),
+            "test_mse_before": res.before.mse("test"), "test_mse_after": res.after.mse("test"),
+            "refits": [{"name": r.candidate.effect.name, "accepted": r.accepted, "val_after": r.val_after,
+                        "reasons": list(r.reasons)} for r in (res.iterations[0].refits if res.iterations else ())],
+            "solver_success": bool(res.final_result.success and res.nominal_result.success)}
+
+
+def _oracle(spec: ModelSpec, P, splits, est: EstimationOptions, sigma: Mapping[str, float]) -> dict:
+    m = spec.build()
+    res = estimate(m, splits["train"], P, est)
+    ev = evaluate_splits(m, res.parameters, splits, res, est)
+    return {"score": ev.score("test", sigma), "mse": ev.mse("test"), "result": res}
+
+
+# --- 2-DOF TRMS (trms.newton): T3 gyroscopic torque on pitch, T4 main-rotor reaction on yaw -------------
+
+TWO_DOF_SIGMA = 1e-3  # rad on both angles (benchmark default, not a rig value)
+TWO_DOF_DT, TWO_DOF_DURATION = 0.02, 10.0  # s
+TWO_DOF_INTEG = IntegratorOptions(method="rk4", substeps=2)
+TWO_DOF_TERMS = {"gyroscopic": None, "coupling_main_yaw": None, "coupling_tail_pitch": None,
+                 "friction_pitch": {"kind": "viscous", "b": 0.01}, "friction_yaw": {"kind": "viscous", "b": 0.01}}
+TWO_DOF_NOMINAL = ModelSpec("trms.newton", terms=TWO_DOF_TERMS)
+TWO_DOF_FREE = ("b_v", "b_h", "k_cable", "k_fvp", "k_fhp")
+# Library names that count as the injected effect (T4 of discovery.md §2 is drag and/or spin-up reaction; the
+# truth here is the spin-up (momentum) form, library entry T4i).
+TWO_DOF_CORRECT = {"T3": ("T3",), "T4": ("T4i", "T4")}
+TWO_DOF_LIBRARY = ("T3", "D3", "T4", "T4i", "T1h", "T1v", "T2")
+# (u_v: type, amplitude V, frequency Hz, offset V), (u_h: ...)
+TWO_DOF_INPUTS = {
+    "train": [(("sine", 1.5, 0.2, 4.0), ("sine", 3.0, 0.15, 0.0)), (("square", 1.0, 0.1, 4.5), ("sine", 2.5, 0.3, 0.0))],
+    "validation": [(("sine", 1.2, 0.25, 4.2), ("square", 2.0, 0.2, 0.0))],
+    "test": [(("square", 1.2, 0.15, 4.0), ("sine", 3.0, 0.1, 0.0))]}
+# effect -> (slot of trms.newton, term, truth parameter, first guess of its value)
+TWO_DOF_TRUTH = {"T3": ("gyroscopic", {"kind": "on"}, "k_g", 0.05),
+                 "T4": ("coupling_main_yaw", {"kind": "momentum"}, "k_m", 4e-6)}
+TWO_DOF_OUTPUTS = ("alpha_v", "alpha_h")
+
+
+def _two_dof_u(spec, t: np.ndarray) -> np.ndarray:
+    a, b = spec
+    uv = generate({"type": a[0], "amplitude": a[1], "frequency": a[2], "offset": a[3]}, t, "u_v")
+    uh = generate({"type": b[0], "amplitude": b[1], "frequency": b[2], "offset": b[3]}, t, "u_h")
+    return np.column_stack([uv, uh])
+
+
+def _two_dof_y(model, t, U, p, integ: IntegratorOptions = TWO_DOF_INTEG) -> np.ndarray:
+    sim = simulate(model, t, U, p, {"alpha_v": -0.5}, integ)
+    return np.column_stack([sim[o] for o in TWO_DOF_OUTPUTS])
+
+
+def _two_dof_truth_spec(effect: str) -> ModelSpec:
+    slot, term, _, _ = TWO_DOF_TRUTH[effect]
+    return ModelSpec("trms.newton", terms={**TWO_DOF_TERMS, slot: term})
+
+
+def two_dof_size(effect: str, s: float) -> float:
+    """Truth parameter giving s = max over outputs RMS(y_with − y_without)/σ on the first training input."""
+    _, _, name, theta = TWO_DOF_TRUTH[effect]
+    t = np.arange(0.0, TWO_DOF_DURATION + 1e-9, TWO_DOF_DT)
+    U = _two_dof_u(TWO_DOF_INPUTS["train"][0], t)
+    base = _two_dof_y(TWO_DOF_NOMINAL.build(), t, U, {})
+    truth = _two_dof_truth_spec(effect).build()
+    return _scale_to_strength(
+        lambda th: float(np.max(np.sqrt(np.mean((_two_dof_y(truth, t, U, {name: th}) - base) ** 2, axis=0)))
+                         / TWO_DOF_SIGMA), theta, s)
+
+
+def _scale_to_strength(strength_of: Callable[[float], float], theta: float, s: float) -> float:
+    """θ with ``strength_of(θ)`` within 3 % of ``s``: secant steps on log θ (strength is close to linear in θ)."""
+    for _ in range(4):
+        si = strength_of(theta)
+        if abs(si / s - 1) < 0.03:
+            break
+        theta *= s / si
+    return theta
+
+
+def two_dof_scenario(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None,
+                     duration: float = TWO_DOF_DURATION):
+    """(nominal parameters, splits, truth parameters, θ) of one 2-DOF case (``effect`` or a negative ``control``)."""
+    if effect is not None:
+        _, _, name, _ = TWO_DOF_TRUTH[effect]
+        theta = two_dof_size(effect, strength)
+        mt = _two_dof_truth_spec(effect).build()
+        ptrue = {name: theta}
+    else:
+        theta, mt, ptrue = 0.0, TWO_DOF_NOMINAL.build(), {}
+        if control == "perturbed":  # a declared, free parameter away from its start value, within bounds
+            ptrue = {"k_cable": 1.3 * mt.parameters["k_cable"].value}
+    t = np.arange(0.0, duration + 1e-9, TWO_DOF_DT)
+    rng = np.random.default_rng(seed)
+    noise = {"sigma": TWO_DOF_SIGMA}
+    if control == "quantisation":
+        noise = {"sigma": TWO_DOF_SIGMA, "counts_per_rev": 4096}
+    elif control == "ar1":
+        noise = {"sigma": 0.5 * TWO_DOF_SIGMA, "ar1_sigma": TWO_DOF_SIGMA, "ar1_phi": 0.9}
+    splits, k = {}, 0
+    for split, lst in TWO_DOF_INPUTS.items():
+        splits[split] = []
+        for spec in lst:
+            k += 1
+            U = _two_dof_u(spec, t)
+            if control == "jitter":
+                # sample-time jitter: simulate 10× finer, read each sample up to ±1 fine step (±2 ms) off the grid
+                tf = np.arange(0.0, duration + 1e-9, TWO_DOF_DT / 10)
+                Uf = np.repeat(U, 10, axis=0)[: tf.size]
+                yf = _two_dof_y(mt, tf, Uf, ptrue, IntegratorOptions(method="rk4", substeps=1))
+                y = yf[np.clip(np.arange(t.size) * 10 + rng.integers(-1, 2, t.size), 0, tf.size - 1)]
+            else:
+                y = _two_dof_y(mt, t, U, ptrue)
+            yn = corrupt({"a": y[:, 0], "b": y[:, 1]}, {"a": noise, "b": noise}, seed * 100 + k, TWO_DOF_DT)
+            Y = np.column_stack([yn["a"], yn["b"]])
+            splits[split].append(Experiment(f"{split}{k}", t, U, Y, TWO_DOF_OUTPUTS,
+                                            {"alpha_v": float(Y[0, 0]), "alpha_h": float(Y[0, 1])}, TWO_DOF_OUTPUTS))
+    P = TWO_DOF_NOMINAL.build().parameters
+    for p in P:
+        if p.vary and p.name not in TWO_DOF_FREE:
+            P = P.updated(p.name, vary=False)
+    return P, splits, ptrue, theta
+
+
+def two_dof_estimation() -> EstimationOptions:
+    return EstimationOptions(shooting_interval=10, integrator=TWO_DOF_INTEG,
+                             noise_sigma={o: TWO_DOF_SIGMA for o in TWO_DOF_OUTPUTS}, max_iter=100)
+
+
+def two_dof_case(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None, *,
+                 oracle: bool = True, duration: float = TWO_DOF_DURATION) -> dict:
+    """Discovery (and the oracle refit of the true structure) on one 2-DOF case; a JSON-safe record."""
+    from .discovery import discover
+
+    P, splits, ptrue, theta = two_dof_scenario(effect, strength, seed, control, duration)
+    est = two_dof_estimation()
+    sigma = dict(est.noise_sigma)
+    t0 = time.perf_counter()
+    res = discover(TWO_DOF_NOMINAL, P, splits, est, DiscoveryOptions(library=TWO_DOF_LIBRARY, max_additions=1, top_k=3))
+    wall = time.perf_counter() - t0
+    correct_names = TWO_DOF_CORRECT.get(effect, ())
+    rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
+           "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
+           **_discovery_fields(res, effect, correct_names, sigma), "wall_time": wall}
+    rec["correct"] = (bool(res.found) and res.found[0] in correct_names) if effect else not res.found
+    rec["effect_estimate"] = None
+    if effect is not None:
+        slot, _, name, _ = TWO_DOF_TRUTH[effect]
+        rec["truth_parameter"] = name
+        if rec["correct"]:
+            e = res.accepted[0].effect_estimates()
+            rec["effect_estimate"] = e[0]["value"] if e else None
+            if rec["effect_estimate"] is not None:
+                rec["param_rel_error"] = abs(rec["effect_estimate"] - theta) / abs(theta)
+        if oracle:
+            spec = _two_dof_truth_spec(effect)
+            PO = spec.build().parameters
+            for p in P:
+                PO = PO.updated(p.name, value=p.value, vary=p.vary)
+            PO = PO.updated(name, value=0.5 * theta, vary=True, scale=abs(theta))
+            ora = _oracle(spec, PO, splits, est, sigma)
+            rec.update(_oracle_fields(rec["test_score_before"], rec["test_score_after"], ora["score"],
+                                      rec["test_mse_after"], ora["mse"]))
+    return rec
+
+
+# --- MEMS rate gyro (gyro.nonlinear): G1 quadrature, G2 zero-rate output, G3 Euler term -------------------
+
+GYRO_W = 2 * np.pi * 1e4  # rad/s, the model's default natural frequencies (models.md §4 typical magnitude)
+GYRO_T = 1.0 / GYRO_W  # s, the model's time scale: the data grid is in units of T
+GYRO_SIGMA = 1e-7  # rad on θ_x (benchmark default)
+GYRO_NOMINAL = ModelSpec("gyro.nonlinear", options={"time_scale": GYRO_T, "drive": "ideal"})
+GYRO_BASE = {"Q_x": 50.0, "Q_y": 50.0}  # benchmark default (lower than the model's 1e3: short sense transient)
+GYRO_FREE = ("omega_xn", "Q_x", "J_zz")
+GYRO_INTEG = IntegratorOptions(method="rk4", substeps=4)
+GYRO_LIBRARY = ("G1", "G2", "G3", "G4", "RB", "DG1")
+GYRO_TRUTH = {"G1": ({"kind": "gyro_coupling.stiffness_z", "at": "sense_x"}, 4e-6),
+              "G2": ({"kind": "gyro_coupling.damping_z", "at": "sense_x"}, 0.2),
+              "G3": ({"kind": "gyro_extra.product", "factors": ("rate_dot_y", "theta_z"), "name": "gamma_euler",
+                      "unit": "1/s²·s", "scale": 1.0, "at": "sense_x"}, 1.0)}
+# G2 and a platform-rate offset RB add the same −c·θ̇_z to the sense equation on every record of one mounting.
+GYRO_CORRECT = {"G1": ("G1",), "G2": ("G2", "RB"), "G3": ("G3",)}
+GYRO_SPLITS = {"train": (0, 1), "validation": (2,), "test": (3,)}
+GYRO_PERIODS, GYRO_SAMPLES_PER_PERIOD = 40, 20
+
+
+def gyro_time(periods: int = GYRO_PERIODS, per_period: int = GYRO_SAMPLES_PER_PERIOD) -> np.ndarray:
+    """Sample times in units of T (drive period 2π)."""
+    return np.arange(0, periods * 2 * np.pi + 1e-9, 2 * np.pi / per_period)
+
+
+def gyro_inputs(kind: int, t: np.ndarray, t_end: float | None = None) -> np.ndarray:
+    """Platform rate Ω_y (rad/s) of record ``kind`` and Ω̇_y (rad/s², physical time) on the grid t (units of T)."""
+    te = float(t[-1]) if t_end is None else t_end
+    wy = {0: 10 + 0 * t, 1: 10 + 5 * np.sin(2 * np.pi * t / te), 2: 8 + 0 * t,
+          3: 12 - 4 * np.sin(2 * np.pi * t / te)}[kind]
+    dwy = {0: 0 * t, 1: 5 * 2 * np.pi / te * np.cos(2 * np.pi * t / te), 2: 0 * t,
+           3: -4 * 2 * np.pi / te * np.cos(2 * np.pi * t / te)}[kind] / GYRO_T
+    z = 0 * t
+    return np.column_stack([z, wy, z, z, dwy, z])  # rate_x, rate_y, rate_z, rate_dot_x, rate_dot_y, rate_dot_z
+
+
+def _gyro_sim(model, t, U, p, integ: IntegratorOptions = GYRO_INTEG) -> np.ndarray:
+    return simulate(model, t, U, {**GYRO_BASE, **p}, {}, integ)["theta_x"]
+
+
+def _gyro_param(effect: str) -> str:
+    m = GYRO_NOMINAL.build()
+    mt = GYRO_NOMINAL.with_added(GYRO_TRUTH[effect][0]).build()
+    return [p.name for p in mt.parameters if p.name not in m.parameters.names][0]
+
+
+def gyro_size(effect: str, s: float, t: np.ndarray) -> float:
+    """Truth parameter giving s = RMS(θ_x,with − θ_x,without)/σ on the changing-rate training record."""
+    term, theta = GYRO_TRUTH[effect]
+    name = _gyro_param(effect)
+    mt = GYRO_NOMINAL.with_added(term).build()
+    U1 = gyro_inputs(1, t)
+    y0 = _gyro_sim(GYRO_NOMINAL.build(), t, U1, {})
+    return _scale_to_strength(
+        lambda th: float(np.sqrt(np.mean((_gyro_sim(mt, t, U1, {name: th}) - y0) ** 2)) / GYRO_SIGMA), theta, s)
+
+
+def gyro_scenario(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None,
+                  periods: int = GYRO_PERIODS):
+    """(nominal parameters, splits, truth parameters, θ, truth parameter name) of one gyro case."""
+    t = gyro_time(periods)
+    if effect is not None:
+        name = _gyro_param(effect)
+        theta = gyro_size(effect, strength, t)
+        mt = GYRO_NOMINAL.with_added(GYRO_TRUTH[effect][0]).build()
+        ptrue = {name: theta}
+    else:
+        name, theta, mt, ptrue = None, 0.0, GYRO_NOMINAL.build(), {}
+        if control == "perturbed":  # a declared, free parameter away from its start value, within bounds
+            ptrue = {"Q_x": 1.2 * GYRO_BASE["Q_x"]}
+    rng = np.random.default_rng(seed)
+    dt = float(t[1] - t[0])
+    noise = {"sigma": GYRO_SIGMA}
+    if control == "quantisation":  # read-out ADC step 1.5 σ (the ratio of the TRMS encoder case)
+        noise = {"sigma": GYRO_SIGMA, "quant_step": 1.5 * GYRO_SIGMA}
+    elif control == "ar1":
+        noise = {"sigma": 0.5 * GYRO_SIGMA, "ar1_sigma": GYRO_SIGMA, "ar1_phi": 0.9}
+    splits = {}
+    for split, kinds in GYRO_SPLITS.items():
+        splits[split] = []
+        for kind in kinds:
+            U = gyro_inputs(kind, t)
+            if control == "jitter":  # read each sample up to ±1/10 sample step off the grid
+                tf = np.arange(0, t[-1] + 1e-9, dt / 10)
+                yf = _gyro_sim(mt, tf, gyro_inputs(kind, tf, float(t[-1])), ptrue, IntegratorOptions(method="rk4"))
+                y = yf[np.clip(np.arange(t.size) * 10 + rng.integers(-1, 2, t.size), 0, tf.size - 1)]
+            else:
+                y = _gyro_sim(mt, t, U, ptrue)
+            yn = corrupt({"theta_x": y}, {"theta_x": noise}, seed * 100 + kind + 1, dt)["theta_x"]
+            splits[split].append(Experiment(f"{split}{kind}", t, U, yn[:, None], ("theta_x",), {}, "none"))
+    P = GYRO_NOMINAL.build().parameters.with_values(GYRO_BASE)
+    for p in P:
+        if p.vary and p.name not in GYRO_FREE:
+            P = P.updated(p.name, vary=False)
+    return P, splits, ptrue, theta, name
+
+
+def gyro_estimation() -> EstimationOptions:
+    return EstimationOptions(shooting_interval=10, integrator=GYRO_INTEG, noise_sigma={"theta_x": GYRO_SIGMA},
+                             max_iter=100)
+
+
+def gyro_case(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None, *,
+              oracle: bool = True, periods: int = GYRO_PERIODS, return_result: bool = False):
+    """Discovery (and the oracle refit) on one gyro case; a JSON-safe record (and the DiscoveryResult if
+    ``return_result``).
+
+    ``correct`` for G2 is ``ambiguous`` with exactly {G2, RB} named (discovery.md §2: at constant platform rate,
+    and on every record of one mounting, the damping coupling is a rate bias)."""
+    from .discovery import discover
+
+    P, splits, ptrue, theta, name = gyro_scenario(effect, strength, seed, control, periods)
+    est = gyro_estimation()
+    sigma = dict(est.noise_sigma)
+    t0 = time.perf_counter()
+    res = discover(GYRO_NOMINAL, P, splits, est, DiscoveryOptions(library=GYRO_LIBRARY, max_additions=1, top_k=3))
+    wall = time.perf_counter() - t0
+    correct_names = GYRO_CORRECT.get(effect, ())
+    rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
+           "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
+           "parameter": name, **_discovery_fields(res, effect, correct_names, sigma), "wall_time": wall,
+           "effect_estimate": None}
+    if effect == "G2":
+        rec["correct"] = res.verdict == "ambiguous" and set(res.ambiguous) == {"G2", "RB"}
+    elif effect is not None:
+        rec["correct"] = res.verdict == "found" and list(res.found[:1]) == [effect]
+    else:
+        rec["correct"] = not res.found
+    if effect is not None and res.accepted and list(res.found[:1]) == [effect]:
+        e = res.accepted[0].effect_estimates()
+        rec["effect_estimate"] = e[0]["value"] if e else None
+        if rec["effect_estimate"] is not None:
+            rec["param_rel_error"] = abs(rec["effect_estimate"] - theta) / abs(theta)
+    if effect is not None and oracle:
+        spec = GYRO_NOMINAL.with_added(GYRO_TRUTH[effect][0])
+        PO = spec.build().parameters
+        for p in P:
+            PO = PO.updated(p.name, value=p.value, vary=p.vary)
+        PO = PO.updated(name, value=0.5 * theta, vary=True, scale=abs(theta))
+        ora = _oracle(spec, PO, splits, est, sigma)
+        rec.update(_oracle_fields(rec["test_score_before"], rec["test_score_after"], ora["score"],
+                                  rec["test_mse_after"], ora["mse"]))
+    return (rec, res) if return_result else rec

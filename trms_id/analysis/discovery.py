@@ -48,6 +48,15 @@ class ModelSpec:
     def with_added(self, entry: Mapping[str, Any]) -> "ModelSpec":
         return replace(self, add=tuple(self.add) + (dict(entry),))
 
+    def without(self, entry: Mapping[str, Any]) -> "ModelSpec":
+        """The spec with the first ``add`` entry equal to ``entry`` removed (ModelError if there is none)."""
+        adds = [dict(a) for a in self.add]
+        target = dict(entry)
+        for i, a in enumerate(adds):
+            if a == target:
+                return replace(self, add=tuple(adds[:i] + adds[i + 1:]))
+        raise ModelError(f"model {self.system_name}: no added term {target!r} to remove")
+
     @property
     def system_name(self) -> str:
         return self.system if isinstance(self.system, str) else self.system.name
@@ -569,6 +578,106 @@ def select(refits: Sequence[Refit], options: DiscoveryOptions,
     return None, amb, sep
 
 
+# --- re-testing earlier additions (discovery.md §1.8) -----------------------------------------------
+
+@dataclass(frozen=True)
+class Addition:
+    """An effect term in the current model that the loop added (``iteration`` ≥ 0) or was seeded with (−1)."""
+
+    name: str
+    entry: Mapping[str, Any]
+    parameters: tuple[str, ...]
+    iteration: int
+
+
+@dataclass(frozen=True)
+class Retest:
+    """Likelihood-ratio and validation re-test of an earlier addition after a later acceptance.
+
+    ``lr_stat`` = Σ_train N_eff·log(RSS_without/RSS_with) (N_eff of the model with the effect, as in the
+    acceptance test), χ²_k reference, Bonferroni over the additions re-tested in that round; ``val_drop`` =
+    1 − val_with/val_without, the relative validation error the addition still saves. The addition is kept
+    only if both the LR test and the validation rule of acceptance (``min_improvement`` on most validation
+    experiments) still pass.
+    """
+
+    name: str
+    iteration: int
+    lr_stat: float
+    lr_p: float
+    lr_p_adjusted: float
+    val_with: float
+    val_without: float
+    val_improved: int
+    val_count: int
+    kept: bool
+    reasons: tuple[str, ...]
+
+    @property
+    def val_drop(self) -> float:
+        return 1.0 - self.val_with / self.val_without if self.val_without > 0 else 0.0
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "iteration": self.iteration, "lr_stat": self.lr_stat, "lr_p": self.lr_p,
+                "lr_p_adjusted": self.lr_p_adjusted, "val_score_with": self.val_with,
+                "val_score_without": self.val_without, "val_drop": self.val_drop, "val_improved": self.val_improved,
+                "val_count": self.val_count, "kept": self.kept, "reasons": list(self.reasons)}
+
+
+def _lr(rss_small: Mapping[str, tuple], rss_big: Mapping[str, tuple]) -> float:
+    """Gaussian LR statistic of the bigger model on the training MSEs, sample size corrected for colour."""
+    lr = 0.0
+    for name, (r0, _, _) in rss_small.items():
+        r1, neff, _ = rss_big[name]
+        if math.isfinite(r0) and math.isfinite(r1) and r1 > 0:
+            lr += neff * math.log(r0 / r1)
+        elif not math.isfinite(r0) and math.isfinite(r1):
+            return math.inf
+    return lr
+
+
+def retest_additions(additions: Sequence[Addition], spec: ModelSpec, result: Any, ev: SplitEvaluation,
+                     splits: Mapping[str, Sequence[Experiment]], est: EstimationOptions, sigma: Mapping[str, float],
+                     options: DiscoveryOptions, iteration: int):
+    """Re-test every addition in ``additions`` against the current model (refit without it).
+
+    Returns ``(retests, fits)``, both in the order of ``additions``; ``fits[i] = (spec, model, result,
+    evaluation)`` of the model without addition i.
+    """
+    rss_with = _train_rss(ev, sigma)
+    val_with = ev.score("validation", sigma)
+    per_with = ev.per_experiment("validation", sigma)
+    m = max(len(additions), 1)
+    out, fits = [], []
+    for a in additions:
+        spec0 = spec.without(a.entry)
+        model0 = spec0.build()
+        res0 = estimate(model0, splits["train"], _start_parameters(model0, result.parameters, None), est)
+        ev0 = evaluate_splits(model0, res0.parameters, splits, res0, est)
+        lr = _lr(_train_rss(ev0, sigma), rss_with)
+        k = max(len(a.parameters), 1)
+        lr_p = float(stats.chi2.sf(lr, k)) if math.isfinite(lr) else 0.0
+        lr_adj = min(1.0, lr_p * m)
+        val_without = ev0.score("validation", sigma)
+        per_without = ev0.per_experiment("validation", sigma)
+        improved = sum(per_with[n] < per_without[n] for n in per_with)
+        drop = 1.0 - val_with / val_without if val_without > 0 else 0.0
+        reasons = []
+        if not res0.success:
+            reasons.append(f"refit without {a.name} did not converge ({res0.status}); kept")
+        else:
+            if not lr_adj < options.alpha:
+                reasons.append(f"likelihood-ratio test no longer significant (p = {lr_adj:.3g} after Bonferroni)")
+            if not (drop >= options.min_improvement and improved * 2 > len(per_with)):
+                reasons.append(f"validation error with it only {100 * drop:.1f} % lower on {improved}/{len(per_with)} "
+                               f"experiments (needs ≥ {100 * options.min_improvement:.0f} % on most)")
+        kept = not res0.success or not reasons
+        out.append(Retest(a.name, iteration, lr, lr_p, lr_adj, val_with, val_without, improved, len(per_with), kept,
+                          tuple(reasons)))
+        fits.append((spec0, model0, res0, ev0))
+    return out, fits
+
+
 # --- the loop ---------------------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
@@ -583,9 +692,11 @@ class Iteration:
     ambiguous: tuple[str, ...]
     separating: str
     wall_time: float
+    retests: tuple[Retest, ...] = ()
 
     def to_dict(self) -> dict:
         return {"index": self.index, "detection": self.detection.to_dict(),
+                "retests": [r.to_dict() for r in self.retests],
                 "residual_tests": {k: v.to_dict() for k, v in self.tests.items()},
                 "force": None if self.force is None else self.force.to_dict(),
                 "candidates": [c.to_dict() for c in self.candidates],
@@ -618,6 +729,8 @@ class DiscoveryResult:
     unexplained: bool
     options: DiscoveryOptions
     wall_time: float
+    dropped: tuple[Retest, ...] = ()
+    initial: tuple[str, ...] = ()
 
     @property
     def found(self) -> tuple[str, ...]:
@@ -651,7 +764,8 @@ def _detect(tests: Mapping[str, ResidualTests], alpha: float) -> Detection:
 
 def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[str, Sequence[Experiment]],
              estimation: EstimationOptions | None = None, options: DiscoveryOptions | None = None,
-             library: EffectLibrary | None = None) -> DiscoveryResult:
+             library: EffectLibrary | None = None,
+             initial_additions: Sequence[str | tuple[str, Mapping[str, Any]]] = ()) -> DiscoveryResult:
     """Run the discovery loop.
 
     Parameters
@@ -667,11 +781,28 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     options : DiscoveryOptions
     library : EffectLibrary, optional
         Default: :func:`trms_id.effects.default_library` (restricted by ``options.library``).
+    initial_additions : sequence of effect names or (name, shape options) pairs
+        Effects added by an earlier discovery run (looked up in the unrestricted ``library``): they are
+        part of the starting model, and like every addition of this run they are re-tested after each new
+        acceptance and dropped when no longer significant (discovery.md §1.8).
     """
     t_start = time.perf_counter()
     estimation = estimation or EstimationOptions()
     options = options or DiscoveryOptions()
     library = library or default_library()
+    full_library = library
+    active: list[Addition] = []
+    base_names = set(spec.build().parameters.names) if initial_additions else set()
+    for item in initial_additions:
+        name, shape = (item, {}) if isinstance(item, str) else (item[0], dict(item[1]))
+        try:
+            eff = full_library[name]
+        except KeyError as exc:
+            raise EstimationError(f"initial_additions (--previous): {exc.args[0]}") from None
+        spec = spec.with_added(eff.spec(shape))
+        new_names = tuple(n for n in spec.build().parameters.names if n not in base_names)
+        base_names |= set(new_names)
+        active.append(Addition(name, eff.spec(shape), new_names, -1))
     if options.library is not None:
         try:
             library = library.subset(options.library)
@@ -684,6 +815,8 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     splits = {s: tuple(splits.get(s, ())) for s in SPLITS}
     model0 = spec.build()
     params0 = parameters if parameters is not None else model0.parameters
+    if active and parameters is not None:
+        params0 = _start_parameters(model0, parameters, None)  # the seeded terms start at their defaults
     sigma, sigma_source = _sigma(list(splits["train"]) + list(splits["validation"]), estimation)
     est = replace(estimation, noise_sigma={**sigma, **dict(estimation.noise_sigma)})
 
@@ -696,6 +829,9 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     separating = ""
     unexplained = False
     n_refits = 0
+    dropped: list[Retest] = []
+    accepted_at: list[int] = []
+    initial_names = tuple(a.name for a in active)
     for it in range(options.max_additions + 1):
         t_it = time.perf_counter()
         tests = run_residual_tests(cur_ev, "train", sigma, options.lags)
@@ -733,15 +869,7 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
             val_after = ev.score("validation", sigma)
             per_after = ev.per_experiment("validation", sigma)
             improved = sum(per_after[k] < per_before[k] for k in per_before)
-            rss_after = _train_rss(ev, sigma)
-            lr = 0.0
-            for name, (r0, _, n0) in rss_before.items():
-                r1, neff, n1 = rss_after[name]
-                if math.isfinite(r0) and math.isfinite(r1) and r1 > 0:
-                    # Gaussian LR on the mean squared error, with the sample size corrected for colour.
-                    lr += neff * math.log(r0 / r1)
-                elif not math.isfinite(r0) and math.isfinite(r1):
-                    lr = math.inf
+            lr = _lr(rss_before, _train_rss(ev, sigma))
             k = len(c.parameters)
             lr_p = float(stats.chi2.sf(lr, k)) if math.isfinite(lr) else 0.0
             lr_adj = min(1.0, lr_p * max(n_refits, 1))
@@ -781,7 +909,30 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
                 unexplained = True  # residuals not white, yet no library effect passes: say so, name nothing
             break
         accepted.append(chosen)
+        accepted_at.append(it)
+        active.append(Addition(chosen.candidate.effect.name, chosen.candidate.entry(), chosen.candidate.parameters, it))
         cur_spec, cur_model, cur_result, cur_ev = chosen.spec, chosen.model, chosen.result, chosen.evaluation
+        # §1.8: re-test every earlier addition against the new model; drop the least significant failing one
+        # and re-test the rest on the model without it, until all pass.
+        retests: list[Retest] = []
+        while True:
+            earlier = [a for a in active if a.iteration != it]
+            if not earlier:
+                break
+            rts, fits = retest_additions(earlier, cur_spec, cur_result, cur_ev, splits, est, sigma, options, it)
+            retests += rts
+            failing = [i for i, r in enumerate(rts) if not r.kept]
+            if not failing:
+                break
+            worst = max(failing, key=lambda i: (rts[i].lr_p_adjusted, -rts[i].val_drop))
+            log.info("dropping %s at iteration %d: %s", rts[worst].name, it, "; ".join(rts[worst].reasons))
+            dropped.append(rts[worst])
+            cur_spec, cur_model, cur_result, cur_ev = fits[worst]
+            active = [a for a in active if a is not earlier[worst]]
+        if retests:
+            iterations[-1] = replace(iterations[-1], retests=tuple(retests))
+    kept = {(a.name, a.iteration) for a in active}
+    accepted = [r for r, i in zip(accepted, accepted_at) if (r.candidate.effect.name, i) in kept]
     if accepted:
         verdict = "found"
     elif ambiguous:
@@ -791,4 +942,5 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     final_tests = run_residual_tests(cur_ev, "train", sigma, options.lags)
     return DiscoveryResult(verdict, spec, cur_spec, model0, cur_model, result0, cur_result, ev0, cur_ev,
                            tuple(iterations), tuple(accepted), ambiguous, separating, sigma, sigma_source,
-                           final_tests, unexplained, options, time.perf_counter() - t_start)
+                           final_tests, unexplained, options, time.perf_counter() - t_start, tuple(dropped),
+                           initial_names)

@@ -240,8 +240,14 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
                        len(path), True, time.perf_counter() - t_start, tuple(path))
 
 
-def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: int, n_int: int) -> ca.Function:
-    """sim(x0, W, Ublk, p) -> (Y (ny, n_int·M), X (nx, n_int·M), dY/dW, dY/dx0) by mapaccum over intervals."""
+def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: int, n_int: int):
+    """sim(x0, W, Ublk, p) -> (Y (ny, n_int·M), X (nx, n_int·M), dY/dW, dY/dx0).
+
+    One interval of M samples is an SX function that also returns its own Jacobians (∂Y/∂x_j, ∂Y/∂w_j and
+    the transition ∂x_{j+1}/∂x_j, ∂x_{j+1}/∂w_j), accumulated over the intervals by ``mapaccum``; the
+    block-lower-triangular Jacobians of the whole record are then chained in NumPy. (A symbolic Jacobian
+    of the mapaccum of the whole record is the same matrix but costs seconds of graph construction.)
+    """
     xs = ca.SX.sym("x", model.nx)
     ws = ca.SX.sym("w", nw)
     ub = ca.SX.sym("u", model.nu * M)
@@ -253,15 +259,35 @@ def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: 
         ys.append(fy(xk, uk, p))
         xsamp.append(xk)
         xk = step(xk, uk, p, ws)
-    fint = ca.Function("interval", [xs, ws, ub, p], [xk, ca.horzcat(*ys), ca.horzcat(*xsamp)])
+    yv = ca.vec(ca.horzcat(*ys))  # sample-major within the interval
+    fint = ca.Function("interval", [xs, ws, ub, p],
+                       [xk, ca.horzcat(*ys), ca.horzcat(*xsamp), ca.jacobian(yv, xs), ca.jacobian(yv, ws),
+                        ca.jacobian(xk, xs), ca.jacobian(xk, ws)])
     acc = fint.mapaccum("sim", n_int, [0], [0])
-    X0 = ca.MX.sym("x0", model.nx)
-    W = ca.MX.sym("W", nw, n_int)
-    U = ca.MX.sym("U", model.nu * M, n_int)
-    P = ca.MX.sym("p", model.np)
-    _, Yb, Xb = acc(X0, W, U, ca.repmat(P, 1, n_int))
-    Yv = ca.vec(Yb)  # sample-major: [y(0); y(1); ...]
-    return ca.Function("force_sim", [X0, W, U, P], [Yb, Xb, ca.jacobian(Yv, ca.vec(W)), ca.jacobian(Yv, X0)])
+    nx = model.nx
+
+    def sim(x0, W, U, P):
+        out = acc(x0, W, U, ca.repmat(ca.DM(P), 1, n_int))
+        Yb, Xb, Dx, Dw, A, B = (np.asarray(v) for v in out[1:])
+        ny = Yb.shape[0]
+        rows = ny * M
+        Jx = np.zeros((rows * n_int, nx))
+        Jw = np.zeros((rows * n_int, nw * n_int))
+        Sx = np.eye(nx)  # ∂x_j/∂x0
+        Sw = np.zeros((nx, nw * n_int))  # ∂x_j/∂W
+        for j in range(n_int):
+            dx = Dx[:, j * nx:(j + 1) * nx]
+            r = slice(j * rows, (j + 1) * rows)
+            Jx[r] = dx @ Sx
+            Jw[r, : j * nw] = dx @ Sw[:, : j * nw]
+            Jw[r, j * nw:(j + 1) * nw] = Dw[:, j * nw:(j + 1) * nw]
+            Aj = A[:, j * nx:(j + 1) * nx]
+            Sx = Aj @ Sx
+            Sw[:, : j * nw] = Aj @ Sw[:, : j * nw]
+            Sw[:, j * nw:(j + 1) * nw] = B[:, j * nw:(j + 1) * nw]
+        return Yb, Xb, Jw, Jx
+
+    return sim
 
 
 def _tikhonov(Jw: np.ndarray, Jx: np.ndarray, b: np.ndarray, M: int, lambdas: Sequence[float]):

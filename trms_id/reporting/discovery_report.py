@@ -80,6 +80,9 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         "before": _split_table(res.before), "after": _split_table(res.after),
         "candidates": candidates,
         "accepted": accepted,
+        "initial_additions": list(res.initial),
+        "dropped": [d.to_dict() for d in res.dropped],
+        "retests": [r.to_dict() for it in res.iterations for r in it.retests],
         "nominal_parameters": {"before": params(res.nominal_result), "after": params(res.final_result)},
         "residual_tests": {"before": {k: v.to_dict() for k, v in (first.tests.items() if first else {})},
                            "after": {k: v.to_dict() for k, v in res.final_tests.items()}},
@@ -150,6 +153,24 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
             iv = p.get("interval95")
             lines.append(f"- {p['name']} = {_fmt(p['value'])} {p['unit']}, 95 % CI "
                          f"{'[' + _fmt(iv[0]) + ', ' + _fmt(iv[1]) + ']' if iv else 'n/a'} (sign: {a['sign']})")
+    retests = d.get("retests") or []
+    if d.get("initial_additions") or retests:
+        lines += ["", "## Earlier additions re-tested after each acceptance", ""]
+        if d.get("initial_additions"):
+            lines.append(f"Seeded from an earlier run: {', '.join(d['initial_additions'])}.")
+            lines.append("")
+        if retests:
+            lines += ["An earlier addition is kept only if the likelihood-ratio test of the model without it (same "
+                      "effective-sample correction and Bonferroni as acceptance) and the validation rule still pass.",
+                      "", "| iteration | effect | LR statistic | p (adj.) | validation drop | kept | why dropped |",
+                      "|---|---|---|---|---|---|---|"]
+            for r in retests:
+                lines.append(f"| {r['iteration']} | {r['name']} | {_fmt(r['lr_stat'])} | {_fmt(r['lr_p_adjusted'])} | "
+                             f"{100 * r['val_drop']:.1f} % | {'yes' if r['kept'] else '**dropped**'} | "
+                             f"{'; '.join(r['reasons']) or '—'} |")
+        if d.get("dropped"):
+            lines += ["", "Dropped: " + ", ".join(f"{x['name']} (iteration {x['iteration']}, LR = {_fmt(x['lr_stat'])}, "
+                                                  f"p = {_fmt(x['lr_p_adjusted'])})" for x in d["dropped"]) + "."]
     lines += ["", "## Nominal parameters before and after", "", "| parameter | before | after | unit |", "|---|---|---|---|"]
     pb, pa = d["nominal_parameters"]["before"], d["nominal_parameters"]["after"]
     for name, v in pb.items():
