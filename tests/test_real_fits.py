@@ -127,6 +127,10 @@ def test_aero_pitch_step_cannot_shape_the_thrust_map(tmp_path):
     names = list(res.covariance_names)
     rho = float(np.asarray(res.correlation)[names.index("thrust_p1_r"), names.index("thrust_p2_r")])
     assert rho < -0.99  # full run: -0.9999
+    # the sensitivity matrix still has full rank; the report must not call the pair identifiable
+    report = (out.folder / "report.md").read_text()
+    assert "thrust_p1_r and thrust_p2_r are nearly confounded" in report
+    assert "All free parameters are locally identifiable" not in report
     # what IS determined: the thrust at the operating point, as in the one-coefficient fit (full run 0.107 N)
     s = _value(out, "K_w") * 16.51 / 400.0
     thrust = _value(out, "thrust_p1_r") * s + _value(out, "thrust_p2_r") * s ** 2

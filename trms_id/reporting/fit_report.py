@@ -220,17 +220,27 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
         lines.append(markdown_table(["parameter", "parameter", "correlation"], strong))
     else:
         lines += [f"No parameter pair is correlated beyond |ρ| = {CORRELATION_REPORT_THRESHOLD}.", ""]
-    lines.append(_identifiability_text(result.identifiability.to_dict()))
+    near = [(a, b) for a, b, rho in strong if abs(float(rho)) > NEAR_CONFOUNDED_CORRELATION]
+    lines.append(_identifiability_text(result.identifiability.to_dict(), near))
     return "\n".join(lines) + "\n"
 
 
-def _identifiability_text(ident: dict) -> str:
+#: |correlation| of two estimates above which the report calls the pair nearly confounded even when
+#: the sensitivity matrix has full rank (ρ = 0.99 inflates each standard error ~7× over a lone fit).
+NEAR_CONFOUNDED_CORRELATION = 0.99
+
+
+def _identifiability_text(ident: dict, near_pairs=()) -> str:
     if not ident:
         return "Identifiability: not assessed."
     parts = [f"Sensitivity (Fisher information) rank {ident.get('rank')} of {ident.get('size', '?')} estimated "
              f"quantities, condition number {_num(ident.get('condition_number'))}.", ""]
     for sentence in ident.get("sentences", []):
         parts.append(f"- {sentence}")
+    for a, b in near_pairs:
+        parts.append(f"- {a} and {b} are nearly confounded (|correlation| > {NEAR_CONFOUNDED_CORRELATION}): the "
+                     f"data fix a combination of them far better than either one; read their intervals, not "
+                     f"their values, or add an experiment that moves them differently")
     if len(parts) == 2:
         parts.append("All free parameters are locally identifiable from these data.")
     return "\n".join(parts) + "\n"
