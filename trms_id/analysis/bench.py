@@ -522,21 +522,29 @@ def two_dof_estimation() -> EstimationOptions:
                              noise_sigma={o: TWO_DOF_SIGMA for o in TWO_DOF_OUTPUTS}, max_iter=100)
 
 
+
+def _timed_discovery(nominal, P, splits, est: EstimationOptions, library, effect: str | None, control: str | None,
+                     strength: float, seed: int, theta: float, correct_names) -> tuple[Any, dict]:
+    """One discovery run (one added effect at most, top 3 refitted) and the start of its benchmark record."""
+    from .discovery import discover
+
+    t0 = time.perf_counter()
+    res = discover(nominal, P, splits, est, DiscoveryOptions(library=library, max_additions=1, top_k=3))
+    wall = time.perf_counter() - t0
+    rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
+           "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
+           **_discovery_fields(res, effect, correct_names, dict(est.noise_sigma)), "wall_time": wall}
+    return res, rec
+
 def two_dof_case(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None, *,
                  oracle: bool = True, duration: float = TWO_DOF_DURATION) -> dict:
     """Discovery (and the oracle refit of the true structure) on one 2-DOF case; a JSON-safe record."""
-    from .discovery import discover
-
     P, splits, ptrue, theta = two_dof_scenario(effect, strength, seed, control, duration)
     est = two_dof_estimation()
     sigma = dict(est.noise_sigma)
-    t0 = time.perf_counter()
-    res = discover(TWO_DOF_NOMINAL, P, splits, est, DiscoveryOptions(library=TWO_DOF_LIBRARY, max_additions=1, top_k=3))
-    wall = time.perf_counter() - t0
     correct_names = TWO_DOF_CORRECT.get(effect, ())
-    rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
-           "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
-           **_discovery_fields(res, effect, correct_names, sigma), "wall_time": wall}
+    res, rec = _timed_discovery(TWO_DOF_NOMINAL, P, splits, est, TWO_DOF_LIBRARY, effect, control, strength, seed,
+                                theta, correct_names)
     rec["correct"] = (bool(res.found) and res.found[0] in correct_names) if effect else not res.found
     rec["effect_estimate"] = None
     if effect is not None:
@@ -668,19 +676,13 @@ def gyro_case(effect: str | None, strength: float = 10.0, seed: int = 0, control
 
     ``correct`` for G2 is ``ambiguous`` with exactly {G2, RB} named (discovery.md §2: at constant platform rate,
     and on every record of one mounting, the damping coupling is a rate bias)."""
-    from .discovery import discover
-
     P, splits, ptrue, theta, name = gyro_scenario(effect, strength, seed, control, periods)
     est = gyro_estimation()
     sigma = dict(est.noise_sigma)
-    t0 = time.perf_counter()
-    res = discover(GYRO_NOMINAL, P, splits, est, DiscoveryOptions(library=GYRO_LIBRARY, max_additions=1, top_k=3))
-    wall = time.perf_counter() - t0
     correct_names = GYRO_CORRECT.get(effect, ())
-    rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
-           "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
-           "parameter": name, **_discovery_fields(res, effect, correct_names, sigma), "wall_time": wall,
-           "effect_estimate": None}
+    res, rec = _timed_discovery(GYRO_NOMINAL, P, splits, est, GYRO_LIBRARY, effect, control, strength, seed, theta,
+                                correct_names)
+    rec.update(parameter=name, effect_estimate=None)
     if effect == "G2":
         rec["correct"] = res.verdict == "ambiguous" and set(res.ambiguous) == {"G2", "RB"}
     elif effect is not None:
