@@ -12,11 +12,10 @@ experiments/results/bench_discovery_2dof.{json,md}.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from trms_id.analysis.bench import CONTROLS, TWO_DOF_TRUTH, run_grid, summarise, summary_markdown, two_dof_case
+from trms_id.analysis.bench import TWO_DOF_TRUTH, grid_main, two_dof_case
 
 TITLE = "Undeclared-effect benchmark, 2-DOF TRMS (trms.newton, σ = 1 mrad, 50 Hz, 10 s records)"
 NOTES = ("Top-1: the first candidate of the output-space score ranking is the injected effect (T4: T4i or T4, the "
@@ -26,27 +25,9 @@ NOTES = ("Top-1: the first candidate of the output-space score ranking is the in
          "J_m of T4i with the truth's k_m (the same torque form).")
 
 
-def _markdown(records: list[dict]) -> str:
-    return summary_markdown(TITLE, summarise(records), records, [NOTES])
-
-
-def _progress(rec: dict) -> None:
-    print(f"{rec['name']}: {rec['verdict']} {rec['found']} {rec.get('ambiguous', [])} top1={rec['top1']} "
-          f"({rec['wall_time']:.0f} s)", flush=True)
-
-
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--strengths", type=float, nargs="+", default=[3.0, 10.0])
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--effects", nargs="+", default=list(TWO_DOF_TRUTH))
-    ap.add_argument("--no-controls", action="store_true")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "bench_discovery_2dof"))
-    args = ap.parse_args(argv)
-    run_grid(lambda e, s, seed: two_dof_case(e, s, seed), args.effects, args.strengths, args.seeds, Path(args.out),
-             _markdown, _progress, controls=() if args.no_controls else CONTROLS,
-             run_control=lambda c, seed: two_dof_case(None, 0.0, seed, c), summary=summarise)
-    return 0
+    return grid_main(argv, __doc__, TWO_DOF_TRUTH, two_dof_case,
+                     Path(__file__).resolve().parent / "results" / "bench_discovery_2dof", TITLE, NOTES)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,10 @@ experiments/results/bench_discovery_gyro.{json,md}.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from trms_id.analysis.bench import CONTROLS, GYRO_TRUTH, gyro_case, run_grid, summarise, summary_markdown
+from trms_id.analysis.bench import GYRO_TRUTH, grid_main, gyro_case
 
 TITLE = ("Undeclared-effect benchmark, MEMS gyro (gyro.nonlinear, ideal drive, θ_x measured, σ = 1e-7 rad, "
          "20 samples/period, 40 periods)")
@@ -30,27 +29,9 @@ NOTES = ("Top-1: the first candidate of the output-space score ranking is the in
          "the same data (for G2 the loop adds nothing, so its after/oracle ratio measures what the ambiguity costs).")
 
 
-def _markdown(records: list[dict]) -> str:
-    return summary_markdown(TITLE, summarise(records), records, [NOTES])
-
-
-def _progress(rec: dict) -> None:
-    print(f"{rec['name']}: {rec['verdict']} {rec['found']} {rec.get('ambiguous', [])} top1={rec['top1']} "
-          f"({rec['wall_time']:.0f} s)", flush=True)
-
-
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--strengths", type=float, nargs="+", default=[3.0, 10.0])
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--effects", nargs="+", default=list(GYRO_TRUTH))
-    ap.add_argument("--no-controls", action="store_true")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "bench_discovery_gyro"))
-    args = ap.parse_args(argv)
-    run_grid(lambda e, s, seed: gyro_case(e, s, seed), args.effects, args.strengths, args.seeds, Path(args.out),
-             _markdown, _progress, controls=() if args.no_controls else CONTROLS,
-             run_control=lambda c, seed: gyro_case(None, 0.0, seed, c), summary=summarise)
-    return 0
+    return grid_main(argv, __doc__, GYRO_TRUTH, gyro_case,
+                     Path(__file__).resolve().parent / "results" / "bench_discovery_gyro", TITLE, NOTES)
 
 
 if __name__ == "__main__":

@@ -557,13 +557,7 @@ def two_dof_case(effect: str | None, strength: float = 10.0, seed: int = 0, cont
                 rec["param_rel_error"] = abs(rec["effect_estimate"] - theta) / abs(theta)
         if oracle:
             spec = _two_dof_truth_spec(effect)
-            PO = spec.build().parameters
-            for p in P:
-                PO = PO.updated(p.name, value=p.value, vary=p.vary)
-            PO = PO.updated(name, value=0.5 * theta, vary=True, scale=abs(theta))
-            ora = _oracle(spec, PO, splits, est, sigma)
-            rec.update(_oracle_fields(rec["test_score_before"], rec["test_score_after"], ora["score"],
-                                      rec["test_mse_after"], ora["mse"]))
+            _add_oracle(rec, spec, P, name, theta, splits, est, sigma)
     return rec
 
 
@@ -695,12 +689,41 @@ def gyro_case(effect: str | None, strength: float = 10.0, seed: int = 0, control
         if rec["effect_estimate"] is not None:
             rec["param_rel_error"] = abs(rec["effect_estimate"] - theta) / abs(theta)
     if effect is not None and oracle:
-        spec = GYRO_NOMINAL.with_added(GYRO_TRUTH[effect][0])
-        PO = spec.build().parameters
-        for p in P:
-            PO = PO.updated(p.name, value=p.value, vary=p.vary)
-        PO = PO.updated(name, value=0.5 * theta, vary=True, scale=abs(theta))
-        ora = _oracle(spec, PO, splits, est, sigma)
-        rec.update(_oracle_fields(rec["test_score_before"], rec["test_score_after"], ora["score"],
-                                  rec["test_mse_after"], ora["mse"]))
+        _add_oracle(rec, GYRO_NOMINAL.with_added(GYRO_TRUTH[effect][0]), P, name, theta, splits, est, sigma)
     return (rec, res) if return_result else rec
+
+
+def _add_oracle(rec: dict, spec, P, name: str, theta: float, splits, est: EstimationOptions, sigma) -> None:
+    """Refit the true structure ``spec`` (nominal values of ``P``, the effect parameter started at θ/2) into ``rec``."""
+    PO = spec.build().parameters
+    for p in P:
+        PO = PO.updated(p.name, value=p.value, vary=p.vary)
+    PO = PO.updated(name, value=0.5 * theta, vary=True, scale=abs(theta))
+    ora = _oracle(spec, PO, splits, est, sigma)
+    rec.update(_oracle_fields(rec["test_score_before"], rec["test_score_after"], ora["score"],
+                              rec["test_mse_after"], ora["mse"]))
+
+
+def grid_main(argv, description: str, effects: Sequence[str], case: Callable[..., dict], default_out: Path,
+              title: str, notes: str) -> int:
+    """Command line of a case-grid benchmark script: ``[--strengths S...] [--seeds N] [--effects E...]
+    [--no-controls] [--out STEM]``; ``case(effect, strength, seed[, control])`` runs one case."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--strengths", type=float, nargs="+", default=[3.0, 10.0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--effects", nargs="+", default=list(effects))
+    ap.add_argument("--no-controls", action="store_true")
+    ap.add_argument("--out", default=str(default_out))
+    args = ap.parse_args(argv)
+
+    def progress(rec: dict) -> None:
+        print(f"{rec['name']}: {rec['verdict']} {rec['found']} {rec.get('ambiguous', [])} top1={rec['top1']} "
+              f"({rec['wall_time']:.0f} s)", flush=True)
+
+    run_grid(lambda e, s, seed: case(e, s, seed), args.effects, args.strengths, args.seeds, Path(args.out),
+             lambda records: summary_markdown(title, summarise(records), records, [notes]), progress,
+             controls=() if args.no_controls else CONTROLS,
+             run_control=lambda c, seed: case(None, 0.0, seed, c), summary=summarise)
+    return 0
