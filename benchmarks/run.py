@@ -150,7 +150,7 @@ def build_problem(spec: dict) -> dict:
     from trms_id.estimation import EstimationOptions, Experiment
     from trms_id.integrators import IntegratorOptions
     from trms_id.models.registry import build_model
-    from trms_id.synthetic import make_synthetic
+    from trms_id.data.synthetic import make_synthetic
 
     import baselines as bl
 

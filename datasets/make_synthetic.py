@@ -37,11 +37,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # run from a checkout without installing
 
 from trms_id.data import Dataset, write_dataset  # noqa: E402
-from trms_id.regenerate import regenerate  # noqa: E402
-from trms_id.inputs import get_experiment  # noqa: E402
+from trms_id.data.regenerate import regenerate  # noqa: E402
+from trms_id.data.inputs import get_experiment  # noqa: E402
 from trms_id.integrators import IntegratorOptions  # noqa: E402
 from trms_id.models.registry import build_model, load_system_file  # noqa: E402
-from trms_id.synthetic import make_synthetic  # noqa: E402
+from trms_id.data.synthetic import make_synthetic  # noqa: E402
 
 STORE_DT = 0.02  # s, stored sample time and input hold interval
 SUBSTEPS = 20  # RK4 steps per stored sample → 1 ms integration step (Rahideh §2.2)

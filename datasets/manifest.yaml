@@ -4,7 +4,7 @@
 # here). They live in a data directory: $TRMS_ID_DATA if set, else `default_data_dir` below, resolved relative
 # to this file (datasets/ -> ../../shared/data, i.e. ../shared/data next to the repository root).
 # Each file is found at <data dir>/<dataset folder>/<file name> and is verified against its sha256.
-# Loader: trms_id.measured (load_manifest, data_dir, dataset_status, load_measured, fetch).
+# Loader: trms_id.data.measured (load_manifest, data_dir, dataset_status, load_measured, fetch).
 #
 # Signal mapping: value_SI = factor(raw_unit -> unit) * raw + offset, with factor from a fixed table
 # (deg->rad = pi/180, deg/s->rad/s = pi/180, g->m/s^2 = 9.80665, same unit -> 1); counts or counts/s are

@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from trms_id.cli import main as cli_main  # noqa: E402
 from trms_id.config import load_config  # noqa: E402
-from trms_id.measured import dataset_status  # noqa: E402
+from trms_id.data.measured import dataset_status  # noqa: E402
 from trms_id.pipeline import estimation_options, load_data, run_fit  # noqa: E402
 
 RESULTS = ROOT / "experiments" / "results"

@@ -11,7 +11,7 @@ import yaml
 from trms_id.cli import main
 from trms_id.data import read_dataset, write_dataset
 from trms_id.models.registry import build_model, load_system_file
-from trms_id.synthetic import make_synthetic
+from trms_id.data.synthetic import make_synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
 EMPS_FILE = ROOT / "configs" / "models" / "emps.py"

@@ -164,3 +164,23 @@ def test_simulate_accepts_a_parameter_set_with_widened_bounds():
     assert np.isfinite(s["q"]).all()
     with pytest.raises(ModelError, match="outside its bounds"):
         simulate(m, np.linspace(0, 1, 11), np.ones(11), p={"M": 2000.0})
+
+
+def test_state_declares_its_physical_bounds_and_refuses_impossible_ones():
+    import math
+
+    from trms_id.errors import ModelError
+    from trms_id.models.base import ModelBuilder
+
+    b = ModelBuilder("tank")
+    h = b.state("h", "m", "level", initial=0.1, lower=0.0)
+    b.derivative("h", -h)
+    b.output("h", h, "m")
+    m = b.build()
+    lower, upper = m.state_bounds
+    assert lower.tolist() == [0.0] and math.isinf(upper[0])
+    assert m.describe()["states"][0]["lower"] == 0.0
+    with pytest.raises(ModelError, match="needs lower < upper"):
+        ModelBuilder("x").state("h", lower=1.0, upper=0.0)
+    with pytest.raises(ModelError, match="outside"):
+        ModelBuilder("x").state("h", initial=-1.0, lower=0.0)

@@ -563,7 +563,7 @@ def test_small_well_determined_value_near_a_zero_bound_is_not_flagged():
     # Coulomb friction 0.5 N inside [0, 1e4], started at 0: the relative rule alone (1e-4 of the bound scale)
     # would call it "at bound" (within 1 N of 0); it is 0.5 N away from 0 with a much smaller standard error.
     from trms_id.models.registry import build_model, load_system_file
-    from trms_id.synthetic import make_synthetic
+    from trms_id.data.synthetic import make_synthetic
 
     emps = build_model(load_system_file(Path(__file__).resolve().parents[1] / "configs" / "models" / "emps.py"))
     ds = make_synthetic(emps, inputs={"u": {"type": "sine", "amplitude": 1.0, "frequency": 0.5}},

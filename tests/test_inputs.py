@@ -7,7 +7,7 @@ import pytest
 from scipy.signal import chirp as scipy_chirp
 
 from trms_id.errors import ConfigError
-from trms_id.inputs import (experiment_inputs, generate, get_experiment, list_experiments, parse_spec, prbs_bits,
+from trms_id.data.inputs import (experiment_inputs, generate, get_experiment, list_experiments, parse_spec, prbs_bits,
                             time_grid)
 
 DT = 0.001

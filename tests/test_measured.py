@@ -1,4 +1,4 @@
-"""Tests of the measured-data manifest and loaders (trms_id.measured)."""
+"""Tests of the measured-data manifest and loaders (trms_id.data.measured)."""
 
 from __future__ import annotations
 

@@ -38,7 +38,7 @@ from trms_id.estimation import EstimationProblem
 from trms_id.models.registry import build_model
 from trms_id.pipeline import (apply_parameter_config, estimation_options, load_data, model_from_config,
                               resolved_config)
-from trms_id.synthetic import make_synthetic
+from trms_id.data.synthetic import make_synthetic
 
 _SETTINGS = settings(max_examples=120, deadline=None, derandomize=True,
                      suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

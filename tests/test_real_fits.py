@@ -18,7 +18,7 @@ import pytest
 
 from trms_id.cli import main as cli_main
 from trms_id.config import DataSource, load_config
-from trms_id.measured import DATA_ENV, data_dir, dataset_status, load_manifest
+from trms_id.data.measured import DATA_ENV, data_dir, dataset_status, load_manifest
 from trms_id.pipeline import run_fit
 from trms_id.reporting.fit_report import split_mse
 

@@ -1,6 +1,6 @@
 """Recovery of declared parameters from synthetic data for every parameter family of issue 3.
 
-Each case simulates a model with :func:`trms_id.synthetic.make_synthetic` from a declared truth,
+Each case simulates a model with :func:`trms_id.data.synthetic.make_synthetic` from a declared truth,
 then fits it with :func:`trms_id.estimation.estimate` from perturbed starting values:
 
 * noise-free data: every free parameter within ``NOISE_FREE_RTOL`` (relative) of the truth — the
@@ -37,7 +37,7 @@ from trms_id.estimation import EstimationOptions, Experiment, estimate
 from trms_id.integrators import IntegratorOptions
 from trms_id.models.base import Model
 from trms_id.models.registry import build_model
-from trms_id.synthetic import make_synthetic
+from trms_id.data.synthetic import make_synthetic
 
 Z99 = 2.576  # two-sided 99 % normal quantile
 NOISE_FREE_RTOL = 1e-6

@@ -38,7 +38,7 @@ GOLDEN_FILES = sorted(GOLDEN.glob("*.json"))
 def _missing_measured(config: Path) -> list[str]:
     """Manifest datasets a config needs that are not in the data directory."""
     from trms_id.config import load_config
-    from trms_id.measured import dataset_status
+    from trms_id.data.measured import dataset_status
 
     cfg = load_config(config)
     names = [s.measured for split in cfg.data.splits().values() for s in split if s.measured]

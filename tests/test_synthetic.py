@@ -9,13 +9,13 @@ import pytest
 
 from trms_id.data import read_dataset, write_dataset
 from trms_id.errors import ConfigError
-from trms_id.inputs import time_grid
+from trms_id.data.inputs import time_grid
 from trms_id.integrators import IntegratorOptions
 from trms_id.models.base import ModelBuilder, System
 from trms_id.models.registry import build_model, load_system_file, system_names
-from trms_id.noise import SignalNoise, corrupt, parse_noise
+from trms_id.data.noise import SignalNoise, corrupt, parse_noise
 from trms_id.simulation import simulate
-from trms_id.synthetic import make_synthetic
+from trms_id.data.synthetic import make_synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
 EMPS_FILE = ROOT / "configs" / "models" / "emps.py"

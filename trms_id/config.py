@@ -12,7 +12,7 @@ import yaml
 
 from .differentiate import DerivativeSpec, parse_derivative
 from .errors import ConfigError
-from .units import to_si
+from .data.units import to_si
 
 INITIAL_STATE_MODES = ("estimate", "data", "fixed")
 ESTIMATION_METHODS = ("multiple_shooting", "single_shooting")

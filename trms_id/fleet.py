@@ -883,7 +883,7 @@ def synthetic_gyro_fleet(folder: str | Path, n_units: int, seed: int = 0, durati
     """
     from .data import write_dataset
     from .models.registry import build_model
-    from .synthetic import make_synthetic
+    from .data.synthetic import make_synthetic
 
     if isinstance(n_units, bool) or not isinstance(n_units, int) or n_units < 1:
         raise ConfigError(f"n_units: expected a positive integer, got {n_units!r}")

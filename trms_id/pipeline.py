@@ -18,7 +18,7 @@ from .integrators import IntegratorOptions
 from .models.base import Model
 from .models.registry import build_model, load_system_file
 from .params import ParameterSet
-from .units import known_units, to_si
+from .data.units import known_units, to_si
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +90,7 @@ def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapp
     if src.path is not None:
         raw = read_dataset(src.path)
     else:
-        from .measured import load_measured  # only configs with measured data need the manifest
+        from .data.measured import load_measured  # only configs with measured data need the manifest
 
         raw = load_measured(src.measured)
     mapping = {**defaults, **src.columns}
@@ -501,7 +501,7 @@ def run_simulate(config: str | Path, out: str | Path) -> Path:
     """Simulate as a simulation config says and write the canonical dataset; returns the CSV path."""
     from .config import load_simulation_config
     from .data import write_dataset
-    from .synthetic import make_synthetic
+    from .data.synthetic import make_synthetic
 
     sc = load_simulation_config(config)
     model = model_from_config(sc.model)

@@ -6,7 +6,7 @@ units:
   u_v: V
   alpha_v: rad
 meta:
-  generator: trms_id.synthetic.make_synthetic
+  generator: trms_id.data.synthetic.make_synthetic
   model: trms.vertical
   structure:
     system: trms.vertical

@@ -8,7 +8,7 @@ units:
   alpha_v: rad
   alpha_h: rad
 meta:
-  generator: trms_id.synthetic.make_synthetic
+  generator: trms_id.data.synthetic.make_synthetic
   model: trms.newton
   structure:
     system: trms.newton

@@ -6,7 +6,7 @@ units:
   u_h: V
   alpha_h: rad
 meta:
-  generator: trms_id.synthetic.make_synthetic
+  generator: trms_id.data.synthetic.make_synthetic
   model: trms.horizontal
   structure:
     system: trms.horizontal

@@ -15,7 +15,7 @@
 # # The measured two-rotor helicopter: competing structures, held-out comparison, discovery
 #
 # Open-loop records of a Quanser-type 2-DOF helicopter (`heli2dof_*` datasets of `datasets/manifest.yaml`,
-# loaded through `trms_id.measured`; angles in rad, see `experiments/measured_data_units.md`). The user model
+# loaded through `trms_id.data.measured`; angles in rad, see `experiments/measured_data_units.md`). The user model
 # `configs/models/heli2dof.py` is fitted in three structures that differ in one physical assumption each:
 #
 # | config | structure |
@@ -49,7 +49,7 @@ import yaml
 import trms_id
 from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, discover
 from trms_id.config import load_config, parse_config
-from trms_id.measured import data_dir, dataset_status
+from trms_id.data.measured import data_dir, dataset_status
 from trms_id.models.registry import load_system_file
 from trms_id.pipeline import (apply_parameter_config, compare_runs, estimation_options, load_data,
                               model_from_config, run_fit)

@@ -46,12 +46,12 @@ import trms_id
 from trms_id.config import parse_config
 from trms_id.estimation import EstimationOptions, Experiment, estimate
 from trms_id.integrators import IntegratorOptions
-from trms_id.measured import data_dir, dataset_status, load_measured
+from trms_id.data.measured import data_dir, dataset_status, load_measured
 from trms_id.models.registry import build_model
 from trms_id.pipeline import run_fit
 from trms_id.reporting.tables import markdown_table
 from trms_id.simulation import simulate
-from trms_id.synthetic import make_synthetic
+from trms_id.data.synthetic import make_synthetic
 
 QUICK = os.environ.get("TRMS_ID_QUICK", "").strip() not in ("", "0")
 ROOT = Path(trms_id.__file__).resolve().parent.parent

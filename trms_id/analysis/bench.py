@@ -27,9 +27,9 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..estimation import EstimationOptions, Experiment, estimate
-from ..inputs import generate
+from ..data.inputs import generate
 from ..integrators import IntegratorOptions
-from ..noise import corrupt
+from ..data.noise import corrupt
 from ..simulation import simulate
 from .discovery import DiscoveryOptions, ModelSpec, evaluate_splits
 

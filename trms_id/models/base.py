@@ -35,6 +35,9 @@ class Signal:
     unit: str = "-"
     description: str = ""
     initial: float = 0.0  # default initial value (states and algebraic guesses)
+    # Physical range of a state (a tank level ≥ 0, a lag state within its input range); ±inf when unbounded.
+    lower: float = -math.inf
+    upper: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -174,6 +177,12 @@ class Model:
         return np.array([s.initial for s in self.states], dtype=float)
 
     @property
+    def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) physical bounds of the states, ±inf where a state is unbounded."""
+        return (np.array([s.lower for s in self.states], dtype=float),
+                np.array([s.upper for s in self.states], dtype=float))
+
+    @property
     def z0(self) -> np.ndarray:
         return np.array([s.initial for s in self.algebraics], dtype=float)
 
@@ -250,7 +259,9 @@ class Model:
     def describe(self) -> dict:
         """JSON-safe description: signals, parameters and the term structure."""
         def sig(group):
-            return [{"name": s.name, "unit": s.unit, "description": s.description} for s in group]
+            return [{"name": s.name, "unit": s.unit, "description": s.description,
+                     **({"lower": s.lower} if math.isfinite(s.lower) else {}),
+                     **({"upper": s.upper} if math.isfinite(s.upper) else {})} for s in group]
 
         return {
             "name": self.name,
@@ -312,9 +323,17 @@ class ModelBuilder:
         self._kind[name] = kind
         return sym
 
-    def state(self, name: str, unit: str = "-", description: str = "", initial: float = 0.0) -> ca.SX:
+    def state(self, name: str, unit: str = "-", description: str = "", initial: float = 0.0, *,
+              lower: float = -math.inf, upper: float = math.inf) -> ca.SX:
+        """Declare a state; ``lower``/``upper`` give its physical range (honoured by the estimator)."""
+        lower, upper = float(lower), float(upper)
+        if not lower < upper or math.isnan(lower) or math.isnan(upper):
+            raise ModelError(f"{self.name}: state {name!r} needs lower < upper, got [{lower:g}, {upper:g}]")
+        if not lower <= float(initial) <= upper:
+            raise ModelError(f"{self.name}: state {name!r} default initial value {initial:g} outside "
+                             f"[{lower:g}, {upper:g}]")
         sym = self._declare(name, "state")
-        self._states.append((Signal(name, unit, description, float(initial)), sym))
+        self._states.append((Signal(name, unit, description, float(initial), lower, upper), sym))
         return sym
 
     def algebraic(self, name: str, unit: str = "-", description: str = "", guess: float = 0.0) -> ca.SX:

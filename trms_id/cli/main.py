@@ -7,13 +7,12 @@ import logging
 import sys
 from typing import Sequence
 
-from .errors import TrmsIdError
+from ..errors import TrmsIdError
 
 EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE = 0, 1, 2
 
-# Commands implemented outside trms_id.commands (one module per larger feature).
-_COMMAND_MODULES = {"fit-many": "commands_fleet", "discover": "commands_discover",
-                    "bench-discovery": "commands_discover"}
+# Commands implemented outside trms_id.cli.commands (one module per larger feature).
+_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "bench-discovery": "discover"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -95,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import importlib
 
     # Command modules are imported late so that `trms-id --help` stays fast.
-    module = importlib.import_module(f"trms_id.{_COMMAND_MODULES.get(args.command, 'commands')}")
+    module = importlib.import_module(f"trms_id.cli.{_COMMAND_MODULES.get(args.command, 'commands')}")
     try:
         return getattr(module, f"cmd_{args.command.replace('-', '_')}")(args)
     except TrmsIdError as exc:

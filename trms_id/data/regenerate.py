@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .errors import TrmsIdError
+from ..errors import TrmsIdError
 
 CHECKED_SUFFIXES = (".csv", ".yaml", ".md")
 

@@ -18,8 +18,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from .data import Dataset
-from .errors import ConfigError, DataError
+from .dataset import Dataset
+from ..errors import ConfigError, DataError
 from .units import conversion_factor
 
 _log = logging.getLogger(__name__)
@@ -31,7 +31,7 @@ _MANIFEST_RELPATH = Path("datasets") / "manifest.yaml"
 _SCHEMA = 1
 _MAX_DOWNLOAD_BYTES = 200 * 1024 * 1024  # the largest recording is ~4 MB; anything far bigger is not ours
 
-# Unit conversions come from the fixed table of trms_id.units (not a free "scale" field in the manifest), so
+# Unit conversions come from the fixed table of trms_id.data.units (not a free "scale" field in the manifest), so
 # that a typo in a factor cannot slip through review. Counts need the encoder resolution, given per signal.
 _COUNT_UNITS = {("counts", "rad"), ("counts/s", "rad/s")}
 
@@ -571,7 +571,7 @@ def load_measured(name: str, data_dir: str | os.PathLike | None = None, verify: 
         path = folder / spec["name"]
         if not path.is_file():
             raise DataError(f"dataset {name}: file {path} is missing (data directory {root}; set {DATA_ENV} "
-                            f"or run trms_id.measured.fetch({name!r}))")
+                            f"or run trms_id.data.measured.fetch({name!r}))")
         digest = _sha256(path)
         if verify and digest != spec["sha256"]:
             raise DataError(f"dataset {name}: checksum mismatch for {path}: expected sha256 {spec['sha256']}, "

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 DEFAULT_DT = 0.001
 """Default sample time in s: the sampling interval of the rig and of the models (Rahideh §2.2)."""

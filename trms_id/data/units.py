@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 # unit → (SI unit, factor): value_SI = factor · value
 _TO_SI: dict[str, tuple[str, float]] = {

@@ -12,7 +12,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 import yaml
 
-from .errors import DataError
+from ..errors import DataError
 from .units import known_units, to_si
 
 FORMAT = "trms-id-dataset-1"
@@ -103,7 +103,7 @@ class Dataset:
 
 # --- validation ----------------------------------------------------------------------------
 def si_unit_names() -> frozenset[str]:
-    """The unit names a canonical dataset may use: the SI base names of :mod:`trms_id.units`."""
+    """The unit names a canonical dataset may use: the SI base names of :mod:`trms_id.data.units`."""
     return frozenset(u for u in known_units() if to_si(u) == (u, 1.0))
 
 

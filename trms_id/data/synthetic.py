@@ -7,14 +7,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .data import Dataset, validate_dataset
-from .errors import ConfigError, ModelError
+from .dataset import Dataset, validate_dataset
+from ..errors import ConfigError, ModelError
 from .inputs import DEFAULT_DT, generate, get_experiment, time_grid
-from .integrators import IntegratorOptions
-from .models.base import Model, System
-from .models.registry import build_model
+from ..integrators import IntegratorOptions
+from ..models.base import Model, System
+from ..models.registry import build_model
 from .noise import corrupt, noise_meta, parse_noise
-from .simulation import initial_state, parameter_vector, simulate
+from ..simulation import initial_state, parameter_vector, simulate
 
 
 def make_synthetic(
@@ -39,15 +39,15 @@ def make_synthetic(
     model : Model, System or str
         A built model, a system, or a registry name (built with its default terms).
     experiment : str, optional
-        A named experiment of :mod:`trms_id.inputs` (e.g. ``"rahideh_mode_1"``). Give this or ``inputs``.
+        A named experiment of :mod:`trms_id.data.inputs` (e.g. ``"rahideh_mode_1"``). Give this or ``inputs``.
     inputs : mapping input name → spec or (N,) array, optional
-        Input signals: :func:`trms_id.inputs.generate` specs, or arrays sampled every ``dt``.
+        Input signals: :func:`trms_id.data.inputs.generate` specs, or arrays sampled every ``dt``.
     true_params : mapping, optional
         Parameter values (by name) overriding the model defaults; the full vector is recorded.
     x0 : mapping or (nx,) array, optional
         Initial state (default: the model's).
     noise : mapping signal → noise settings, optional
-        See :class:`trms_id.noise.SignalNoise`; applied at the stored samples. ``None``: clean data.
+        See :class:`trms_id.data.noise.SignalNoise`; applied at the stored samples. ``None``: clean data.
     seed : int
         Seed of the measurement noise.
     duration : float, optional
@@ -107,7 +107,7 @@ def make_synthetic(
     units = {s.name: s.unit for s in model.inputs + model.outputs}
     integ = integrator or IntegratorOptions()
     meta = {
-        "generator": "trms_id.synthetic.make_synthetic",
+        "generator": "trms_id.data.synthetic.make_synthetic",
         "model": model.name,
         "structure": model.structure,
         "true_parameters": model.parameters.with_values(p).value_dict(),

@@ -16,12 +16,12 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     ``initial_additions``: effects found by an earlier run (names or (name, shape) pairs), re-tested after
     each new acceptance (discovery.md §1.8). Returns ``(folder, DiscoveryResult)``.
     """
-    from .analysis.discovery import DiscoveryOptions, ModelSpec, discover
-    from .config import load_config
-    from .models.registry import load_system_file
-    from .pipeline import apply_parameter_config, estimation_options, load_data, model_from_config, resolved_config
-    from .reporting.discovery_report import write_discovery
-    from .reporting.run_folder import create_run_folder, write_status, write_yaml
+    from ..analysis.discovery import DiscoveryOptions, ModelSpec, discover
+    from ..config import load_config
+    from ..models.registry import load_system_file
+    from ..pipeline import apply_parameter_config, estimation_options, load_data, model_from_config, resolved_config
+    from ..reporting.discovery_report import write_discovery
+    from ..reporting.run_folder import create_run_folder, write_status, write_yaml
 
     cfg = load_config(config)
     model = model_from_config(cfg.model)
@@ -53,7 +53,7 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
 
 
 def cmd_discover(args) -> int:
-    from .analysis.discovery import DiscoveryOptions
+    from ..analysis.discovery import DiscoveryOptions
 
     opts = DiscoveryOptions(max_additions=args.max_additions, top_k=args.top_k,
                             library=tuple(args.library) if args.library else None)
@@ -88,7 +88,7 @@ def cmd_bench_discovery(args) -> int:
     """Run the undeclared-effect benchmark suites (experiments/bench_discovery*.py) one after the other."""
     import importlib.util
 
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     suites = list(_BENCH_SUITES) if args.suite == "all" else [args.suite]
     rc = 0

@@ -10,7 +10,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy.signal import lfilter
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 _KEYS = ("sigma", "ar1_sigma", "ar1_phi", "ar1_tau", "counts_per_rev", "quant_step")
 

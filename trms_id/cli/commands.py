@@ -6,7 +6,7 @@ import json
 import math
 import sys
 
-from .models.registry import build_model, system_names
+from ..models.registry import build_model, system_names
 
 
 def _print(*args) -> None:
@@ -67,9 +67,9 @@ class _Progress:
 def cmd_fit(args) -> int:
     from pathlib import Path
 
-    from .pipeline import run_fit
-    from .reporting.fit_report import split_mse
-    from .reporting.tables import MseTable
+    from ..pipeline import run_fit
+    from ..reporting.fit_report import split_mse
+    from ..reporting.tables import MseTable
 
     outcome = run_fit(args.config, out=Path(args.out) if args.out else None,
                       progress=None if args.quiet else _Progress())
@@ -89,9 +89,9 @@ def cmd_fit(args) -> int:
 def cmd_compare(args) -> int:
     from pathlib import Path
 
-    from .pipeline import compare_runs, load_run
-    from .reporting.run_folder import create_run_folder, write_json
-    from .reporting.tables import MseTable
+    from ..pipeline import compare_runs, load_run
+    from ..reporting.run_folder import create_run_folder, write_json
+    from ..reporting.tables import MseTable
 
     table, details = compare_runs(args.runs, args.data, args.labels)
     first = load_run(args.runs[0]).model
@@ -109,7 +109,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .pipeline import run_simulate
+    from ..pipeline import run_simulate
 
     path = run_simulate(args.config, args.out)
     _print(f"dataset written: {path} (+ {path.with_suffix('.yaml').name})")
@@ -117,8 +117,8 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_datasets(args) -> int:
-    from .errors import ConfigError
-    from .measured import data_dir, dataset_status, fetch, load_manifest
+    from ..errors import ConfigError
+    from ..data.measured import data_dir, dataset_status, fetch, load_manifest
 
     manifest = load_manifest()
     if args.action == "fetch":
@@ -145,7 +145,7 @@ def cmd_regress(args) -> int:
     import tempfile
     from pathlib import Path
 
-    from .pipeline import run_regress
+    from ..pipeline import run_regress
 
     with tempfile.TemporaryDirectory(prefix="trms-id-regress-") as tmp:
         work = Path(args.work) if args.work else Path(tmp)

@@ -39,7 +39,7 @@ def fleet_exit_code(outcome) -> int:
 def cmd_fit_many(args) -> int:
     import logging
 
-    from .fleet import plan_fleet, run_fleet
+    from ..fleet import plan_fleet, run_fleet
 
     # Dask logs every connection at INFO; the counter says what matters. Nanny warnings are about
     # killing slow-to-exit workers at shutdown; lost workers show up as task errors. Importing
