@@ -6,7 +6,7 @@ s = 10 is ranked first (output-space score test) and accepted, with test error w
 refit of the true structure (per output); G2 is ``ambiguous {G2, RB}`` with the separating experiment named;
 no negative control accepts an effect. Plus the re-test of earlier additions (discovery.md §1.8), the score
 test's AD sensitivities against finite differences and the decoy / ambiguity selection rules. The full
-benchmarks (s = 3 and 10, several seeds) are experiments/bench_discovery{,_2dof,_gyro}.py.
+benchmarks (s = 3 and 10, several seeds) are benchmarks/discovery/ (suite selfgen).
 
 How much of the 25 % oracle margin is slack (the margin was chosen after seeing results): over the full
 benchmarks (3 seeds × s ∈ {3, 10}, experiments/results/bench_discovery{,_2dof,_gyro}.md), the ratio of the
@@ -23,8 +23,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from trms_id.analysis.bench import (CONTROLS, EFFECTS, GYRO_TRUTH, NOMINAL, TWO_DOF_TRUTH, discovery_options,
-                                    estimation_options, gyro_case, make_scenario, run_case, size_effect, two_dof_case)
+from benchmarks.discovery.selfgen import (CONTROLS, EFFECTS, GYRO_TRUTH, NOMINAL, TWO_DOF_TRUTH, discovery_options,
+                                          estimation_options, gyro_case, make_scenario, run_case, size_effect, two_dof_case)
 
 
 @pytest.mark.slow
@@ -193,7 +193,7 @@ def test_selection_prefers_physics_over_decoys_and_reports_ties():
 
 
 def test_discovery_report_writes_schema(tmp_path):
-    from trms_id.analysis.bench import discovery_options
+    from benchmarks.discovery.selfgen import discovery_options
     from trms_id.analysis.discovery import discover
     from trms_id.reporting.discovery_report import write_discovery
 

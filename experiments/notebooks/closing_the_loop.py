@@ -17,7 +17,7 @@
 # Synthetic yaw records of the 1-DOF horizontal TRMS (`trms.horizontal`, 50 Hz, σ = 1 mrad) are generated
 # with a **cubic cable torque** k₃·α_h³ (effect T2 of the effect library) that the nominal model lacks: the
 # nominal structure has only the linear cable and viscous yaw friction. The scenario is the one of the
-# discovery benchmark (`trms_id.analysis.bench.make_scenario`, used by `experiments/bench_discovery.py`),
+# discovery benchmark (`benchmarks/discovery/selfgen.py`, `make_scenario`; run by `benchmarks/discovery/run.py`),
 # sized so that the missing torque moves the yaw by 10 σ RMS.
 #
 # The loop (`trms_id.analysis.discovery.discover`): nominal fit → residual tests → residual force
@@ -44,7 +44,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import trms_id
-from trms_id.analysis.bench import SIGMA, discovery_options, estimation_options, make_scenario
+from benchmarks.discovery.selfgen import SIGMA, discovery_options, estimation_options, make_scenario
 from trms_id.analysis.discovery import discover
 from trms_id.analysis.residuals import autocorrelation
 from trms_id.estimation import Experiment

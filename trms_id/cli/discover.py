@@ -1,4 +1,4 @@
-"""``trms-id discover`` and ``trms-id bench-discovery``: what they print; the work is in ``analysis.discovery``."""
+"""``trms-id discover``: what it prints; the work is in ``analysis.discovery``."""
 
 from __future__ import annotations
 
@@ -74,35 +74,3 @@ def cmd_discover(args) -> int:
             else f"{c.effect.name} (force R²={c.partial_r2:.3f})" for c in res.iterations[0].candidates[:5]))
     _print(f"run folder: {folder}")
     return 0 if res.final_result.success else 1
-
-
-#: benchmark suites: script in experiments/ and the arguments of its reduced (--quick) run
-_BENCH_SUITES = {
-    "yaw": ("bench_discovery.py", ["--quick"]),
-    "2dof": ("bench_discovery_2dof.py", ["--strengths", "10", "--seeds", "1"]),
-    "gyro": ("bench_discovery_gyro.py", ["--strengths", "10", "--seeds", "1"]),
-}
-
-
-def cmd_bench_discovery(args) -> int:
-    """Run the undeclared-effect benchmark suites (experiments/bench_discovery*.py) one after the other."""
-    import importlib.util
-
-    from ..errors import ConfigError
-
-    suites = list(_BENCH_SUITES) if args.suite == "all" else [args.suite]
-    rc = 0
-    for suite in suites:
-        script, quick_args = _BENCH_SUITES[suite]
-        path = Path(__file__).resolve().parents[1] / "experiments" / script
-        if not path.is_file():
-            raise ConfigError(f"bench-discovery: benchmark script {path} not found (run from a source checkout)")
-        spec = importlib.util.spec_from_file_location(path.stem, path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        argv = list(quick_args) if args.quick else []
-        if args.out:
-            argv += ["--out", args.out if len(suites) == 1 else f"{args.out}_{suite}"]
-        _print(f"== bench-discovery: {suite} ({script}) ==")
-        rc = max(rc, mod.main(argv) or 0)
-    return rc

@@ -12,7 +12,7 @@ from ..errors import TrmsIdError
 EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE = 0, 1, 2
 
 # Commands implemented outside trms_id.cli.commands (one module per larger feature).
-_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "bench-discovery": "discover"}
+_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -71,13 +71,6 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
                          "after every new acceptance (dropped when no longer significant)")
-
-    bd = sub.add_parser("bench-discovery", help="undeclared-effect benchmark of the discovery loop")
-    bd.add_argument("--suite", choices=["yaw", "2dof", "gyro", "all"], default="all",
-                    help="1-DOF yaw effects T1, T2, T5-T7; 2-DOF T3, T4; gyro G1-G3; or all (default)")
-    bd.add_argument("--quick", action="store_true", help="reduced version: s = 10, one seed")
-    bd.add_argument("--out", help="output stem (default experiments/results/bench_discovery[_2dof|_gyro]); "
-                                  "with --suite all, _<suite> is appended")
 
     d = sub.add_parser("datasets", help="list the measured-data manifest, or fetch a dataset")
     d.add_argument("action", nargs="?", choices=["list", "fetch"], default="list")

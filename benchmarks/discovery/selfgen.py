@@ -1,5 +1,7 @@
-"""Undeclared-effect benchmark scenarios (issue 5): data with an effect the fit config does not declare, and negative controls.
+"""Self-generated suite (issue 5): data from the fitted model family itself, with one effect the fit does not declare.
 
+The data come from the same model code, parameter defaults and noise model that discovery fits, so this suite
+checks the loop's mechanics, not its generalisation (that is the ``mismatch`` and ``generic`` suites' job).
 Three families, each with train = two experiments, validation = one, test = one, all seeded:
 
 * 1-DOF horizontal TRMS (``trms.horizontal``, yaw, 50 Hz, 15 s records) with viscous-only yaw friction as
@@ -11,27 +13,27 @@ Three families, each with train = two experiments, validation = one, test = one,
 
 Effects are sized by the strength s = RMS(y_with − y_without)/σ on one training input (clean), by scaling the
 effect parameter. Negative controls (``CONTROLS``): white noise, encoder quantisation, AR(1) noise, a
-declared parameter perturbed within its bounds, sample-time jitter. :func:`summarise` and
-:func:`summary_markdown` turn records of any family into the benchmark tables.
+declared parameter perturbed within its bounds, sample-time jitter. :func:`cases` and :func:`run` are the
+harness interface (``python benchmarks/discovery/run.py --suite selfgen``).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..estimation import EstimationOptions, Experiment, estimate
-from ..data.inputs import generate
-from ..integrators import IntegratorOptions
-from ..data.noise import corrupt
-from ..simulation import simulate
-from .discovery import DiscoveryOptions, ModelSpec, evaluate_splits
+from trms_id.estimation import EstimationOptions, Experiment, estimate
+from trms_id.data.inputs import generate
+from trms_id.integrators import IntegratorOptions
+from trms_id.data.noise import corrupt
+from trms_id.simulation import simulate
+from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
+
+from .harness import Case, default_thresholds, outcome_fields
 
 SIGMA = 1e-3  # rad, encoder-class noise on α_h (default of the benchmark, not a rig value)
 DT = 0.02  # s
@@ -224,9 +226,10 @@ def oracle_refit(sc: Scenario) -> dict:
             "score_test": ev.score("test", {"alpha_h": SIGMA})}
 
 
-def run_case(sc: Scenario) -> dict:
-    """Discovery on one scenario plus the oracle; a JSON-safe record of the outcome."""
-    from .discovery import discover
+def run_case(sc: Scenario, *, return_result: bool = False):
+    """Discovery on one scenario plus the oracle; a JSON-safe record of the outcome (and the DiscoveryResult if
+    ``return_result``)."""
+    from trms_id.analysis.discovery import discover
 
     t0 = time.perf_counter()
     res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), discovery_options())
@@ -256,42 +259,7 @@ def run_case(sc: Scenario) -> dict:
             if est and sc.effect in ("T1h", "T2", "T7h"):
                 rec["effect_estimate"] = est[0]["value"]
                 rec["param_rel_error"] = abs(est[0]["value"] - truth) / abs(truth)
-    return rec
-
-
-def run_grid(run: Callable[[str, float, int], dict], effects: Sequence[str], strengths: Sequence[float],
-             seeds: int, out: Path, markdown: Callable[[list[dict]], str],
-             progress: Callable[[dict], None] | None = None, *, controls: Sequence[str] = (),
-             run_control: Callable[[str, int], dict] | None = None,
-             summary: Callable[[list[dict]], dict] | None = None) -> list[dict]:
-    """Run every (seed, strength, effect) case and, per seed, every negative control; ``<out>.json`` and
-    ``<out>.md`` are rewritten after each case, so a long benchmark that is stopped keeps what it finished
-    (seed by seed: a partial run is a complete first pass). ``progress`` receives each record; ``summary``
-    (e.g. :func:`summarise`) is stored next to the records in the JSON."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    records: list[dict] = []
-    planned = seeds * (len(strengths) * len(effects) + (len(controls) if run_control else 0))
-    t0 = time.perf_counter()
-
-    def write() -> None:
-        doc: dict = {"records": records}
-        if summary is not None:
-            doc = {"summary": {**summary(records), "cases_done": len(records), "cases_planned": planned,
-                               "complete": len(records) == planned, "elapsed": time.perf_counter() - t0},
-                   "records": records}
-        out.with_suffix(".json").write_text(json.dumps(doc, indent=2, default=str))
-        out.with_suffix(".md").write_text(markdown(records))
-
-    for seed in range(seeds):
-        jobs = [(e, s) for s in strengths for e in effects] + ([(None, c) for c in controls] if run_control else [])
-        for effect, s in jobs:
-            rec = run(effect, s, seed) if effect is not None else run_control(s, seed)
-            records.append(rec)
-            if progress is not None:
-                progress(rec)
-            write()
-    return records
+    return (rec, res) if return_result else rec
 
 
 # --- common record fields and the summary ---------------------------------------------------------------
@@ -304,86 +272,6 @@ def _oracle_fields(before: float, after: float, oracle: float, mse_after: Mappin
             "achieved_fraction": (before - after) / den if den > 0 else None,
             "after_oracle_ratio": after / oracle if oracle > 0 else None,
             "after_oracle_ratio_per_output": {o: mse_after[o] / v for o, v in mse_oracle.items() if v > 0}}
-
-
-def summarise(records: Sequence[dict]) -> dict:
-    """Benchmark summary from case records (any of the three families).
-
-    A record carries ``effect`` (None for a negative control, then ``control``), ``strength``, ``verdict``,
-    ``found``, ``ambiguous``, ``top1_correct``, ``correct`` (the verdict the spec calls right), and optionally
-    ``achieved_fraction``, ``param_rel_error``, ``after_oracle_ratio``, ``solver_success``, ``wall_time``.
-    """
-    keyed: dict[str, dict[str, list]] = {}
-    confusion: dict[str, dict[str, int]] = {}
-    for r in records:
-        if r["effect"] is None:
-            continue
-        k = keyed.setdefault(f"{r['effect']}@s={r['strength']:g}", {})
-        k.setdefault("top1", []).append(bool(r["top1_correct"]))
-        k.setdefault("correct", []).append(bool(r["correct"]))
-        for f in ("achieved_fraction", "param_rel_error", "after_oracle_ratio"):
-            if r.get(f) is not None:
-                k.setdefault(f, []).append(float(r[f]))
-        row = confusion.setdefault(r["effect"], {})
-        col = "ambiguous" if r["verdict"] == "ambiguous" else (r["found"][0] if r["found"] else "nothing")
-        row[col] = row.get(col, 0) + 1
-    per = {key: {"cases": len(v["top1"]), "top1": float(np.mean(v["top1"])), "correct": float(np.mean(v["correct"])),
-                 **{f: float(np.mean(v[f])) for f in ("achieved_fraction", "param_rel_error") if v.get(f)},
-                 **({"after_oracle_ratio_median": float(np.median(v["after_oracle_ratio"])),
-                     "after_oracle_ratio_max": float(np.max(v["after_oracle_ratio"]))}
-                    if v.get("after_oracle_ratio") else {})}
-           for key, v in keyed.items()}
-    neg = [r for r in records if r["effect"] is None]
-    ratios = [float(r["after_oracle_ratio"]) for r in records
-              if r["effect"] is not None and r.get("correct") and r["verdict"] == "found"
-              and r.get("after_oracle_ratio") is not None]
-    return {"per_effect": per, "confusion": confusion,
-            "fdr_negative_controls": float(np.mean([bool(r["found"]) for r in neg])) if neg else None,
-            "negative_controls": len(neg),
-            "solver_success": float(np.mean([bool(r.get("solver_success")) for r in records])) if records else None,
-            "wall_time_mean": float(np.mean([r["wall_time"] for r in records])) if records else None,
-            "wall_time_total": float(np.sum([r["wall_time"] for r in records])) if records else None,
-            "after_oracle_ratio_found": ({"n": len(ratios), "min": min(ratios), "median": float(np.median(ratios)),
-                                          "q90": float(np.quantile(ratios, 0.9)), "max": max(ratios)}
-                                         if ratios else None)}
-
-
-def _f(v: Any, spec: str = ".3g") -> str:
-    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
-
-
-def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], notes: Sequence[str] = ()) -> str:
-    """Markdown of :func:`summarise` plus one row per case."""
-    lines = [f"# {title}", "", "| effect@strength | cases | top-1 | correct verdict | fraction of oracle improvement | "
-             "after/oracle test score (median, max) | param. rel. error |", "|---|---|---|---|---|---|---|"]
-    for key, v in summary["per_effect"].items():
-        lines.append(f"| {key} | {v['cases']} | {v['top1']:.2f} | {v['correct']:.2f} | "
-                     f"{_f(v.get('achieved_fraction'))} | {_f(v.get('after_oracle_ratio_median'), '.3f')}, "
-                     f"{_f(v.get('after_oracle_ratio_max'), '.3f')} | {_f(v.get('param_rel_error'))} |")
-    fdr = summary["fdr_negative_controls"]
-    lines += ["", f"False-discovery rate on negative controls: {_f(fdr, '.2f')} ({summary['negative_controls']} cases)."]
-    ra = summary.get("after_oracle_ratio_found")
-    if ra:
-        lines += ["", f"After/oracle test score over the {ra['n']} correctly found cases: min {ra['min']:.3f}, "
-                      f"median {ra['median']:.3f}, 90 % quantile {ra['q90']:.3f}, max {ra['max']:.3f} "
-                      "(the CI margin is 1.25)."]
-    lines += ["", f"Solver success {_f(summary['solver_success'], '.2f')}; mean wall time "
-                  f"{_f(summary['wall_time_mean'], '.1f')} s per case (total {_f(summary['wall_time_total'], '.0f')} s).",
-              ""] + list(notes)
-    lines += ["", "## Confusion matrix (rows: injected effect; columns: verdict)", ""]
-    cols = sorted({c for row in summary["confusion"].values() for c in row} - {"ambiguous", "nothing"})
-    cols += ["ambiguous", "nothing"]
-    lines += ["| injected | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
-    for eff, row in summary["confusion"].items():
-        lines.append(f"| {eff} | " + " | ".join(str(row.get(c, 0)) for c in cols) + " |")
-    lines += ["", "## Cases", "", "| case | verdict | found / ambiguous set | top-1 | rank of truth | θ true | θ estimate | "
-              "test score before | after | oracle | wall time s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in records:
-        named = ", ".join(r["found"]) or (("{" + ", ".join(r["ambiguous"]) + "}") if r.get("ambiguous") else "—")
-        lines.append(f"| {r['name']} | {r['verdict']} | {named} | {r['top1']} | {_f(r.get('rank_true'), 'd')} | "
-                     f"{_f(r.get('theta_true'))} | {_f(r.get('effect_estimate'))} | {_f(r.get('test_score_before'))} | "
-                     f"{_f(r.get('test_score_after'))} | {_f(r.get('test_score_oracle'))} | {r['wall_time']:.0f} |")
-    return "\n".join(lines) + "\n"
 
 
 def _discovery_fields(res, effect: str | None, correct_names: Sequence[str], sigma: Mapping[str, float]) -> dict:
@@ -526,7 +414,7 @@ def two_dof_estimation() -> EstimationOptions:
 def _timed_discovery(nominal, P, splits, est: EstimationOptions, library, effect: str | None, control: str | None,
                      strength: float, seed: int, theta: float, correct_names) -> tuple[Any, dict]:
     """One discovery run (one added effect at most, top 3 refitted) and the start of its benchmark record."""
-    from .discovery import discover
+    from trms_id.analysis.discovery import discover
 
     t0 = time.perf_counter()
     res = discover(nominal, P, splits, est, DiscoveryOptions(library=library, max_additions=1, top_k=3))
@@ -537,8 +425,9 @@ def _timed_discovery(nominal, P, splits, est: EstimationOptions, library, effect
     return res, rec
 
 def two_dof_case(effect: str | None, strength: float = 10.0, seed: int = 0, control: str | None = None, *,
-                 oracle: bool = True, duration: float = TWO_DOF_DURATION) -> dict:
-    """Discovery (and the oracle refit of the true structure) on one 2-DOF case; a JSON-safe record."""
+                 oracle: bool = True, duration: float = TWO_DOF_DURATION, return_result: bool = False):
+    """Discovery (and the oracle refit of the true structure) on one 2-DOF case; a JSON-safe record (and the
+    DiscoveryResult if ``return_result``)."""
     P, splits, ptrue, theta = two_dof_scenario(effect, strength, seed, control, duration)
     est = two_dof_estimation()
     sigma = dict(est.noise_sigma)
@@ -558,7 +447,7 @@ def two_dof_case(effect: str | None, strength: float = 10.0, seed: int = 0, cont
         if oracle:
             spec = _two_dof_truth_spec(effect)
             _add_oracle(rec, spec, P, name, theta, splits, est, sigma)
-    return rec
+    return (rec, res) if return_result else rec
 
 
 # --- MEMS rate gyro (gyro.nonlinear): G1 quadrature, G2 zero-rate output, G3 Euler term -------------------
@@ -704,26 +593,57 @@ def _add_oracle(rec: dict, spec, P, name: str, theta: float, splits, est: Estima
                               rec["test_mse_after"], ora["mse"]))
 
 
-def grid_main(argv, description: str, effects: Sequence[str], case: Callable[..., dict], default_out: Path,
-              title: str, notes: str) -> int:
-    """Command line of a case-grid benchmark script: ``[--strengths S...] [--seeds N] [--effects E...]
-    [--no-controls] [--out STEM]``; ``case(effect, strength, seed[, control])`` runs one case."""
-    import argparse
+# --- harness interface ---------------------------------------------------------------------------------------
 
-    ap = argparse.ArgumentParser(description=description)
-    ap.add_argument("--strengths", type=float, nargs="+", default=[3.0, 10.0])
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--effects", nargs="+", default=list(effects))
-    ap.add_argument("--no-controls", action="store_true")
-    ap.add_argument("--out", default=str(default_out))
-    args = ap.parse_args(argv)
+TITLE = "Self-generated suite: data from the fitted model family (trms.horizontal, trms.newton, gyro.nonlinear)"
+FAMILIES = {"yaw": "1-DOF horizontal TRMS, viscous-only yaw friction nominal (15 s, 50 Hz, σ = 1 mrad)",
+            "2dof": "2-DOF TRMS without gyroscopic torque and rotor couplings (10 s, 50 Hz, σ = 1 mrad)",
+            "gyro": "MEMS gyro, ideal drive, no couplings (40 drive periods, σ = 1e-7 rad)"}
+NOTES = ("Data from the same model code, defaults and noise model that the loop fits: a check of the loop's "
+         "mechanics, not of generalisation.",
+         "Controls (null cases, the noise column): white noise, encoder quantisation, 0.5 white + AR(1) φ = 0.9, a "
+         "declared parameter perturbed within bounds, sample-time jitter.",
+         "T4 counts T4i or T4 (the truth is the spin-up form); G2 is correct only as `ambiguous {G2, RB}` "
+         "(structurally identical on these data).")
+_EFFECTS = {"yaw": EFFECTS, "2dof": tuple(TWO_DOF_TRUTH), "gyro": tuple(GYRO_TRUTH)}
 
-    def progress(rec: dict) -> None:
-        print(f"{rec['name']}: {rec['verdict']} {rec['found']} {rec.get('ambiguous', [])} top1={rec['top1']} "
-              f"({rec['wall_time']:.0f} s)", flush=True)
 
-    run_grid(lambda e, s, seed: case(e, s, seed), args.effects, args.strengths, args.seeds, Path(args.out),
-             lambda records: summary_markdown(title, summarise(records), records, [notes]), progress,
-             controls=() if args.no_controls else CONTROLS,
-             run_control=lambda c, seed: case(None, 0.0, seed, c), summary=summarise)
-    return 0
+def cases(seeds: int = 3, quick: bool = False) -> list[Case]:
+    """Every (family, effect, strength, seed) case and the five controls per family and seed.
+
+    ``quick``: seed 0, s = 10, the first effect of each family and the white control of the yaw family.
+    """
+    if quick:
+        out = [Case("selfgen", f, eff[0], 10.0, 0) for f, eff in _EFFECTS.items()]
+        return out + [Case("selfgen", "yaw", None, 0.0, 0, "white")]
+    out = []
+    for seed in range(seeds):
+        for fam, effs in _EFFECTS.items():
+            out += [Case("selfgen", fam, e, s, seed) for s in (3.0, 10.0) for e in effs]
+            out += [Case("selfgen", fam, None, 0.0, seed, c) for c in CONTROLS]
+    return out
+
+
+def run(case: Case) -> dict:
+    """One self-generated case: the family's own record plus the harness fields."""
+    control = case.noise if case.is_null else None
+    if case.family == "yaw":
+        rec, res = run_case(make_scenario(case.effect, case.strength or 10.0, seed=case.seed, control=control),
+                            return_result=True)
+        names, amb = ((case.effect,) if case.effect else ()), ()
+    elif case.family == "2dof":
+        rec, res = two_dof_case(case.effect, case.strength or 10.0, case.seed, control, return_result=True)
+        names, amb = TWO_DOF_CORRECT.get(case.effect, ()), ()
+    elif case.family == "gyro":
+        rec, res = gyro_case(case.effect, case.strength or 10.0, case.seed, control, return_result=True)
+        names = GYRO_CORRECT.get(case.effect, ())
+        amb = ("G2", "RB") if case.effect == "G2" else ()
+    else:
+        raise ValueError(f"selfgen: unknown family {case.family!r} (families: {', '.join(FAMILIES)})")
+    keep = {k: v for k, v in rec.items() if k not in ("name", "effect", "strength", "seed", "control")}
+    return {**keep, **outcome_fields(res, case, names, ambiguous_ok=amb)}
+
+
+def thresholds() -> dict:
+    """Decision thresholds of this suite (the loop's defaults; each family fixes its library and additions)."""
+    return default_thresholds()
