@@ -97,7 +97,7 @@ def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
     """§1.8: a yaw stopper (limit 0.25 rad) seeded as an earlier discovery absorbs part of a cubic cable torque
     (its k is far from 0 in the seeded nominal fit); once T2 is accepted, the model without the stopper is as
     good — the LR test and the validation rule fail — so it is dropped and recorded."""
-    from trms_id.analysis.discovery import discover
+    from trms_id.discovery import discover
     from trms_id.reporting.discovery_report import write_discovery
 
     sc = make_scenario("T2", 10.0, seed=0)
@@ -123,7 +123,7 @@ def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
 def test_two_real_effects_are_both_kept():
     """Truth with Coulomb friction and a cubic cable; Coulomb seeded as an earlier discovery, T2 found by the
     loop: the re-test of Coulomb against the model with T2 passes, nothing is dropped."""
-    from trms_id.analysis.discovery import discover
+    from trms_id.discovery import discover
 
     entry = {"kind": "friction.coulomb", "at": "yaw", "viscous": False, "fc": size_effect("T1h", 10.0), "width": 0.01}
     sc = make_scenario("T2", 10.0, seed=0, extra_truth=(entry,))
@@ -162,25 +162,28 @@ def test_score_sensitivities_match_finite_differences():
 
 
 def _refit(name, val_after, decoy=False, partners=(), confusable=()):
-    eff = SimpleNamespace(name=name, decoy=decoy, partners={p: f"separate {name}/{p}" for p in partners},
+    eff = SimpleNamespace(name=name, title=f"effect {name}", decoy=decoy,
+                          partners={p: f"separate {name}/{p}" for p in partners},
                           separating_experiment=lambda other, n=name: f"separate {n}/{other}")
     cand = SimpleNamespace(effect=eff, confusable=tuple((c, 0.95) for c in confusable))
-    return SimpleNamespace(candidate=cand, val_after=val_after, accepted=True)
+    return SimpleNamespace(candidate=cand, val_after=val_after, accepted=True, val_drop=0.5, lr_p_adjusted=1e-6)
 
 
 def test_selection_prefers_physics_over_decoys_and_reports_ties():
-    from trms_id.analysis.discovery import DiscoveryOptions, select
+    from trms_id.discovery import DiscoveryOptions, select
 
     opt = DiscoveryOptions()
-    # decoy slightly better than a physical effect: the physical effect is chosen
-    chosen, amb, _ = select([_refit("D2h", 1.00, decoy=True), _refit("T2", 1.10)], opt)
-    assert chosen.candidate.effect.name == "T2" and amb == ()
-    # decoy far better than the passing physical effect: ambiguous, never the decoy outright
-    chosen, amb, sep = select([_refit("D2h", 1.00, decoy=True), _refit("T2", 2.0)], opt)
-    assert chosen is None and set(amb) == {"D2h", "T2"} and sep
-    # only a decoy passes: it is the answer (the benchmark counts it as a false discovery)
-    chosen, _, _ = select([_refit("D1h", 1.0, decoy=True)], opt)
-    assert chosen.candidate.effect.name == "D1h"
+    # decoy slightly better than a physical effect: the physical effect is chosen, no rule failed
+    sel = select([_refit("D2h", 1.00, decoy=True), _refit("T2", 1.10)], opt)
+    assert sel.chosen.candidate.effect.name == "T2" and sel.ambiguous == () and sel.rule_failures == ()
+    # decoy far better than the passing physical effect: nothing is chosen, the decoy is a rule failure and the
+    # physical effect is refused with it (discovery.md §5: "a decoy that passes is a failure of the rules")
+    sel = select([_refit("D2h", 1.00, decoy=True), _refit("T2", 2.0)], opt)
+    assert sel.chosen is None and sel.ambiguous == ()
+    assert len(sel.rule_failures) == 2 and "D2h" in sel.rule_failures[0] and "T2" in sel.rule_failures[1]
+    # only a decoy passes: refused and reported, never the answer
+    sel = select([_refit("D1h", 1.0, decoy=True)], opt)
+    assert sel.chosen is None and len(sel.rule_failures) == 1 and "failure of the rules" in sel.rule_failures[0]
     # confusable physical effects within the margin: ambiguous with the separating experiment named
     chosen, amb, sep = select([_refit("G2", 1.00, confusable=("RB",)), _refit("RB", 1.02)], opt)
     assert chosen is None and amb == ("G2", "RB") and "separate G2/RB" in sep
@@ -194,7 +197,7 @@ def test_selection_prefers_physics_over_decoys_and_reports_ties():
 
 def test_discovery_report_writes_schema(tmp_path):
     from trms_id.analysis.bench import discovery_options
-    from trms_id.analysis.discovery import discover
+    from trms_id.discovery import discover
     from trms_id.reporting.discovery_report import write_discovery
 
     sc = make_scenario("T6h", 10.0, seed=1)
@@ -225,7 +228,7 @@ def test_mechanical_dofs_of_a_time_scaled_model():
 
 
 def test_heldout_difference_test_separates_real_from_chance_differences():
-    from trms_id.analysis.discovery import heldout_difference_p
+    from trms_id.discovery import heldout_difference_p
 
     rng = np.random.default_rng(3)
     n = 750

@@ -1,15 +1,22 @@
-"""Residual-force extraction: a piecewise-constant disturbance on the measured mechanical accelerations (discovery.md §1.3).
+"""Residual-force extraction: a piecewise-constant disturbance on the measured equations (discovery.md §1.3, §5).
 
-For fixed parameters p̂ the problem
+For fixed parameters p̂ and each training experiment, the disturbance w_j (constant over shooting interval j
+of M samples) is added to one equation per measured output: the acceleration equation of its rate state when
+the output is a position with a rate state (dx_i/dt = c·x_d), else the output state's own (first-order)
+balance equation — never to hidden states. The problem
 
-    min_{X, w}  ½·Σ_k ‖(y_k − ŷ_k)/σ‖² + ½·λ·M·Σ_j ‖w_j / w_s‖²
-    s.t.        x_{j+1} = Φ_M(x_j, u, p̂, w_j)      (hard continuity, multiple shooting)
+    min_{x₀, w}  ‖(y − ŷ(x₀, w))/σ‖² + λ·M·‖w / w_s‖²        (single shooting from x₀, explicit RK4)
 
-adds w_j (constant over shooting interval j of M samples) to the acceleration equations of the
-degrees of freedom whose angle is measured — never to hidden motor states. λ is chosen by the
-discrepancy principle: the largest λ on a descending grid whose output residual is at the noise level
-(mean (r/σ)² ≤ 1). ŵ is the missing generalised acceleration along the trajectory and x̂ the
-smoothed states; both are returned per experiment.
+is solved by two Gauss–Newton steps on its linearisation about (x̂₀, ŵ) — the disturbed model is nearly linear
+in w — with the free initial states x₀ unpenalised (projected out) and w_s the RMS nominal rate of each
+disturbed equation. λ follows the discrepancy principle: bisection on log λ over [1e-8, 1e6] for the mean
+normalised output residual χ²/sample = 1 (the noise level), from one SVD of the projected Jacobian.
+
+``success`` is computed: every value finite, the last Gauss–Newton step small, and χ²/sample within a factor
+``CHI2_TOL`` of the noise level. A disturbance that cannot bring the outputs near the noise level (χ² ≫ 1,
+e.g. states far off) is not the missing force, and is reported as a failure with its reason. Non-finite
+Jacobians (a diverging simulation) raise :class:`ForceError` instead of reaching the SVD.
+ŵ is the missing generalised force (rate units per second) along the trajectory and x̂ the smoothed states.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import EstimationError
 from ..estimation import Experiment
@@ -31,6 +39,12 @@ from ..models.base import Model
 log = logging.getLogger(__name__)
 
 LAMBDAS = (1e6, 1e-8)  # search range of the relative penalty weight λ (bisection inside)
+CHI2_TOL = 2.0  # χ²/sample above CHI2_TOL·1 (the noise level): the disturbance does not explain the outputs
+STEP_TOL = 0.1  # relative size of the last Gauss–Newton step of w above which the linearisation is not trusted
+
+
+class ForceError(EstimationError):
+    """The residual force cannot be computed (non-finite sensitivities, no disturbable equation)."""
 
 
 def mechanical_dofs(model: Model, outputs: Sequence[str]) -> list[tuple[str, int, int]]:
@@ -44,6 +58,42 @@ def mechanical_dofs(model: Model, outputs: Sequence[str]) -> list[tuple[str, int
                     if d != i and _is_rate_of(model, i, d):
                         dofs.append((o, i, d))
     return dofs
+
+
+def measured_state(model: Model, output: str) -> int | None:
+    """Index of the state an output measures (y = a·x_i + b, a ≠ 0 constant, no input dependence), else None."""
+    yo = model.y[model.output_names.index(output)]
+    for i in range(model.nx):
+        if ca.is_equal(yo, model.x[i]):
+            return i
+    if not isinstance(yo, ca.SX) or (model.nu and ca.depends_on(yo, model.u)) or \
+            (model.nz and ca.depends_on(yo, model.z)):
+        return None
+    J = ca.jacobian(yo, model.x)
+    if not J.is_constant():
+        return None
+    Jv = np.asarray(ca.DM(J)).ravel()
+    nz = np.flatnonzero(Jv)
+    return int(nz[0]) if nz.size == 1 else None
+
+
+def force_equations(model: Model, outputs: Sequence[str]) -> list[tuple[str, int, int]]:
+    """(output, measured state i, disturbed equation d) for every measured output that is a state.
+
+    A position with a rate state (dx_i/dt = c·x_d) is disturbed in the rate's (acceleration) equation, d ≠ i;
+    any other measured state — a first-order storage (a tank level, a temperature, a motor speed) — in its own
+    balance equation, d = i. Outputs that are no single state get no disturbance.
+    """
+    out = []
+    for o in outputs:
+        i = measured_state(model, o)
+        if i is None:
+            continue
+        rates = [d for d in range(model.nx) if d != i and _is_rate_of(model, i, d)]
+        for d in rates or [i]:
+            if all(d != e for _, _, e in out):
+                out.append((o, i, d))
+    return out
 
 
 def _is_rate_of(model: Model, i: int, d: int) -> bool:
@@ -113,10 +163,13 @@ class ForceResult:
     success: bool
     wall_time: float
     lam_path: tuple[tuple[float, float], ...] = ()
+    failure: str = ""  # why ``success`` is False ("" when it is True)
+    last_step: float = 0.0  # relative size of the last Gauss–Newton step of w
 
     def to_dict(self) -> dict:
         return {"lambda": self.lam, "chi2_per_sample": self.chi2_per_sample, "solves": self.solves,
-                "success": self.success, "wall_time": self.wall_time,
+                "success": self.success, "failure": self.failure, "last_step": self.last_step,
+                "wall_time": self.wall_time,
                 "dofs": [{"output": o, "angle_state": i, "rate_state": d} for o, i, d in self.dofs],
                 "w_scale": [float(v) for v in self.w_scale],
                 "lambda_path": [{"lambda": a, "chi2_per_sample": b} for a, b in self.lam_path],
@@ -166,15 +219,20 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
     integrator : IntegratorOptions
         Only ``substeps`` of RK4 is used (the disturbed model is integrated with explicit RK4).
     lambdas : sequence of float
-        Descending grid of relative penalty weights.
+        (largest, smallest) relative penalty weight: the bracket of the bisection on log λ.
+
+    Raises
+    ------
+    ForceError
+        When no measured output is a state, or the sensitivities are not finite (a diverging simulation).
     """
     t_start = time.perf_counter()
     integrator = integrator or IntegratorOptions()
     outputs = experiments[0].outputs
-    dofs = mechanical_dofs(model, outputs)
+    dofs = force_equations(model, outputs)
     if not dofs:
-        raise EstimationError(f"residual force: no measured output of {model.name} is an angle with a rate state "
-                              f"(outputs {', '.join(outputs)})")
+        raise ForceError(f"residual force: no measured output of {model.name} is a state "
+                         f"(outputs {', '.join(outputs)})")
     xdot, yexpr = explicit_rhs(model)
     rates = [d for _, _, d in dofs]
     out_idx = [model.output_names.index(o) for o in outputs]
@@ -186,6 +244,8 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
 
     sims = [simulate(model, e.t, e.u, params, x0, integrator).x for e, x0 in zip(experiments, x0s)]
     allx = np.vstack(sims)
+    if not np.all(np.isfinite(allx)):
+        raise ForceError("residual force: the nominal simulation of the training data is not finite")
     x_scale = np.sqrt(np.mean(allx ** 2, axis=0))
     x_scale = np.where(np.isfinite(x_scale) & (x_scale > 1e-12), x_scale, 1.0)
     fx = ca.Function("fx", [model.x, model.u, model.p], [xdot])
@@ -201,11 +261,11 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
     p_dm = ca.DM(params)
     fits = []
     path: list[tuple[float, float]] = []
-    chis, lams = [], []
+    chis, lams, steps = [], [], []
     for e, x0 in zip(experiments, x0s):
         n_int = (e.n - 1) // M
         if n_int < 1:
-            raise EstimationError(f"residual force: experiment {e.name!r} is shorter than one interval ({M} samples)")
+            raise ForceError(f"residual force: experiment {e.name!r} is shorter than one interval ({M} samples)")
         step = _step(model, xdot, e.dt, integrator.substeps, rates)
         nn = n_int * M
         sim = _interval_sim(model, step, fy, M, len(rates), n_int)
@@ -216,6 +276,7 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
         W = np.zeros((len(rates), n_int))
         xi = np.asarray(x0, dtype=float).copy()
         lam_v, chi_v = math.nan, math.nan
+        step_rel = math.inf
         for _ in range(2):  # Gauss–Newton on the Tikhonov problem; the disturbed model is nearly linear in w
             Y, _, J_w, J_x = (np.asarray(v) for v in sim(xi, W, Ublk, p_dm))
             r = (yref - Y.T * inv_sig).ravel()  # residual of the current iterate, sample-major
@@ -223,21 +284,37 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
             Jw = Jw * np.tile(w_scale, n_int)[None, :]
             Jx = (J_x.reshape(nn, len(outputs), -1) * inv_sig[None, :, None]).reshape(nn * len(outputs), -1)
             Jx = Jx[:, free] * x_scale[free][None, :]
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(Jw)) and np.all(np.isfinite(Jx))):
+                raise ForceError(f"residual force: non-finite outputs or sensitivities on {e.name!r} (the "
+                                 "disturbed simulation diverges at the nominal parameters)")
             wv = (W.T.ravel() / np.tile(w_scale, n_int))
             lam_v, dw, dx, chi_v, lp = _tikhonov(Jw, Jx, r + Jw @ wv, M, lambdas)
             path.extend(lp)
+            step_rel = float(np.linalg.norm(dw - wv) / max(np.linalg.norm(dw), 1e-300))
             W = (dw * np.tile(w_scale, n_int)).reshape(n_int, len(rates)).T
             xi = xi.copy()
             xi[free] = xi[free] + dx * x_scale[free]
         Y, X, _, _ = (np.asarray(v) for v in sim(xi, W, Ublk, p_dm))
-        xs_all = np.vstack([X.T, X.T[-1:]])  # states at samples 0..nn (last repeated)
         chi_v = float(np.mean(((e.y[:nn] - Y.T) * inv_sig) ** 2))
         chis.append(chi_v)
         lams.append(lam_v)
+        steps.append(step_rel)
         fits.append(ForceFit(e.name, e.t[:nn], X.T, e.u[:nn], Y.T, W.T.copy(), M))
-        del xs_all
-    return ForceResult(tuple(fits), tuple(dofs), float(np.median(lams)), float(np.mean(chis)), w_scale,
-                       len(path), True, time.perf_counter() - t_start, tuple(path))
+    chi = float(np.mean(chis))
+    last = float(max(steps))
+    finite = all(np.all(np.isfinite(f.w)) and np.all(np.isfinite(f.x)) for f in fits) and math.isfinite(chi)
+    failure = ""
+    if not finite:
+        failure = "non-finite residual force or smoothed states"
+    elif chi > CHI2_TOL:
+        failure = (f"χ²/sample = {chi:.3g} after the disturbance fit (target 1, the noise level; tolerance "
+                   f"{CHI2_TOL:g}): the residual force does not reproduce the outputs (initial states or model far "
+                   "off), so it is not used to rank candidates")
+    elif last > STEP_TOL:
+        failure = (f"the last Gauss–Newton step changed w by {100 * last:.0f} % (tolerance {100 * STEP_TOL:.0f} %): "
+                   "the linearised disturbance fit has not converged")
+    return ForceResult(tuple(fits), tuple(dofs), float(np.median(lams)), chi, w_scale, len(path), not failure,
+                       time.perf_counter() - t_start, tuple(path), failure, last)
 
 
 def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: int, n_int: int):
@@ -294,14 +371,16 @@ def _tikhonov(Jw: np.ndarray, Jx: np.ndarray, b: np.ndarray, M: int, lambdas: Se
     """min ‖b − Jw·w − Jx·δx‖² + λ·M·‖w‖² with δx unpenalised; λ by the discrepancy principle (‖r‖²/n ≈ 1)."""
     n = b.size
     if Jx.shape[1]:
-        q, _ = np.linalg.qr(Jx)
+        with threadpool_limits(1):
+            q, _ = np.linalg.qr(Jx)
         proj = lambda a: a - q @ (q.T @ a)  # noqa: E731 - project out the free initial states
     else:
         q = np.zeros((n, 0))
         proj = lambda a: a  # noqa: E731
     A = proj(Jw)
     bb = proj(b)
-    U_, s, Vt = np.linalg.svd(A, full_matrices=False)
+    with threadpool_limits(1):  # small dense matrices: threaded BLAS only contends for the cores
+        U_, s, Vt = np.linalg.svd(A, full_matrices=False)
     beta = U_.T @ bb
     base = float(bb @ bb - beta @ beta)
 

@@ -1,4 +1,9 @@
-"""``trms-id discover`` and ``trms-id bench-discovery``: what they print; the work is in ``analysis.discovery``."""
+"""``trms-id discover`` and ``trms-id bench-discovery``: what they print; the work is in :mod:`trms_id.discovery`.
+
+Exit code of ``discover``: the verdict's (:mod:`trms_id.discovery.verdicts`): 0 for a completed analysis
+(found, ambiguous, nothing_missing, unexplained, no_candidates), 1 when the nominal fit or every refit failed
+(nominal_failed, failed), 2 for bad configuration or data (nothing run).
+"""
 
 from __future__ import annotations
 
@@ -11,13 +16,15 @@ def _print(*args) -> None:
 
 
 def run_discover(config, out: Path | None = None, *, options=None, initial_additions=()):
-    """Config → nominal model, data splits → :func:`~trms_id.analysis.discovery.discover` → run folder.
+    """Config → nominal model, data splits → :func:`~trms_id.discovery.discover` → run folder.
 
     ``initial_additions``: effects found by an earlier run (names or (name, shape) pairs), re-tested after
-    each new acceptance (discovery.md §1.8). Returns ``(folder, DiscoveryResult)``.
+    each new acceptance (discovery.md §1.8). Returns ``(folder, DiscoveryResult)``. The run folder always ends
+    with a final status: ``converged`` (the loop completed; the verdict is in the message), ``failed`` (the
+    nominal fit or every refit failed) or ``error`` (an unexpected exception, re-raised after it is written).
     """
-    from ..analysis.discovery import DiscoveryOptions, ModelSpec, discover
     from ..config import load_config
+    from ..discovery import DiscoveryOptions, ModelSpec, discover
     from ..models.registry import load_system_file
     from ..pipeline import apply_parameter_config, estimation_options, load_data, model_from_config, resolved_config
     from ..reporting.discovery_report import write_discovery
@@ -30,7 +37,7 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     est = estimation_options(cfg)
     system = load_system_file(cfg.model.file) if cfg.model.file is not None else cfg.model.name
     spec = ModelSpec(system, dict(cfg.model.terms or {}), tuple(dict(a) for a in (cfg.model.add or ())),
-                     dict(cfg.model.options or {}))
+                     dict(cfg.model.options or {}), str(cfg.model.file) if cfg.model.file is not None else None)
     folder = create_run_folder(out or (cfg.report.folder and Path(str(cfg.report.folder) + "-discover"))
                                or Path.cwd() / "runs" / f"{cfg.name}-discover")
     write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
@@ -38,42 +45,57 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     try:
         res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions(),
                        initial_additions=initial_additions)
-    except Exception as exc:
+        augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
+            if res.final_result is not None else resolved_config(cfg, model, params)
+        augmented["name"] = f"{cfg.name}-augmented"
+        augmented["model"]["add"] = [dict(a) for a in res.final_spec.add]
+        augmented["description"] = (f"{cfg.name} with the effects accepted by trms-id discover: "
+                                    f"{', '.join(res.found) or 'none'}")
+        write_discovery(folder, res, augmented_config=augmented, title=f"Discovery — {cfg.name}",
+                        plots=bool(getattr(cfg.report, "plots", True)))
+    except BaseException as exc:  # every way out leaves a final status (KeyboardInterrupt included)
         write_status(folder, "error", f"{type(exc).__name__}: {exc}")
         raise
-    augmented = resolved_config(cfg, res.final_model, res.final_result.parameters)
-    augmented["name"] = f"{cfg.name}-augmented"
-    augmented["model"]["add"] = [dict(a) for a in res.final_spec.add]
-    augmented["description"] = (f"{cfg.name} with the effects accepted by trms-id discover: "
-                                f"{', '.join(res.found) or 'none'}")
-    write_discovery(folder, res, augmented_config=augmented, title=f"Discovery — {cfg.name}",
-                    plots=bool(getattr(cfg.report, "plots", True)))
-    write_status(folder, "converged", f"verdict {res.verdict}")
+    from ..discovery.verdicts import plain
+
+    write_status(folder, "converged" if res.exit_code == 0 else "failed",
+                 f"verdict {res.verdict}: {plain(res.headline)}")
     return folder, res
 
 
 def cmd_discover(args) -> int:
-    from ..analysis.discovery import DiscoveryOptions
+    from ..discovery import DiscoveryOptions
+    from ..discovery.verdicts import plain
 
     opts = DiscoveryOptions(max_additions=args.max_additions, top_k=args.top_k,
-                            library=tuple(args.library) if args.library else None)
+                            library=tuple(args.library) if args.library else None,
+                            workers=args.workers if getattr(args, "workers", None) is not None else DiscoveryOptions.workers)
     folder, res = run_discover(args.config, Path(args.out) if args.out else None, options=opts,
                                initial_additions=tuple(args.previous or ()))
-    _print(f"verdict: {res.verdict}" + (f" ({', '.join(res.found)})" if res.found else "")
-           + (f" ({', '.join(res.ambiguous)}; separate with: {res.separating})" if res.ambiguous else ""))
+    _print(f"verdict: {res.verdict} — {plain(res.headline)}")
+    for s in res.steps:
+        if s.status != "ok":
+            _print(f"  step {s.step} {s.status}: {s.reason}")
+    for note in res.improvements:
+        _print(f"  the nominal improved: {note}")
+    for note in res.rule_failures:
+        _print(f"  rule failure: {note}")
     for d in res.dropped:
         _print(f"  dropped {d.name} (earlier addition no longer significant: {'; '.join(d.reasons)})")
     for split in ("train", "validation", "test"):
-        b, a = res.before.mse(split), res.after.mse(split)
+        b = res.before.mse(split) if res.before is not None else {}
+        a = res.after.mse(split) if res.after is not None else {}
         if b:
             _print(f"  {split:<10} MSE before " + ", ".join(f"{o}={v:.4g}" for o, v in b.items())
                    + "   after " + ", ".join(f"{o}={v:.4g}" for o, v in a.items()))
-    if res.iterations and res.iterations[0].candidates:
+    if res.at_bounds:
+        _print("  nominal parameters at bounds: " + ", ".join(f"{b['name']} ({b['bound']})" for b in res.at_bounds))
+    if res.first_ranking:
         _print("  top candidates: " + ", ".join(
-            f"{c.effect.name} (score={c.score:.4g})" if c.ranked_by == "output score"
-            else f"{c.effect.name} (force R²={c.partial_r2:.3f})" for c in res.iterations[0].candidates[:5]))
+            f"{c.effect.name} (score={c.score:.4g}, force R²={c.partial_r2:.3f})" for c in res.first_ranking[:5]))
+    _print(f"  wall time {res.wall_time:.1f} s = {res.speed_ratio:.2f} × the nominal fit")
     _print(f"run folder: {folder}")
-    return 0 if res.final_result.success else 1
+    return res.exit_code
 
 
 #: benchmark suites: script in experiments/ and the arguments of its reduced (--quick) run

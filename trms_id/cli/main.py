@@ -68,6 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--max-additions", type=int, default=2, help="at most this many accepted effects (default 2)")
     dc.add_argument("--top-k", type=int, default=3, help="candidates refitted per iteration (default 3)")
     dc.add_argument("--library", nargs="*", help="effect names to consider (default: all that fit the model)")
+    dc.add_argument("--workers", type=int, help="processes refitting candidates in parallel (default 2; 1 = none)")
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
                          "after every new acceptance (dropped when no longer significant)")

@@ -9,7 +9,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..analysis.discovery import SPLITS, DiscoveryResult
+from ..discovery import SPLITS, DiscoveryResult
+from ..discovery.ranking import force_target, weak_blocks
+from ..discovery.verdicts import plain, verdict as verdict_of
 
 
 def _safe(v):
@@ -30,32 +32,30 @@ def _safe(v):
 
 
 def _split_table(ev) -> dict:
+    if ev is None:
+        return {}
     return {s: {"mse": ev.mse(s), "nrmse": ev.nrmse(s)} for s in SPLITS if ev.records.get(s)}
 
 
 def discovery_dict(res: DiscoveryResult) -> dict:
-    """The JSON-safe content of ``discovery.json`` (schema of issue 5)."""
-    first = res.iterations[0] if res.iterations else None
-    refit_by_iter = {}
-    for it in res.iterations:
-        for r in it.refits:
-            refit_by_iter[(it.index, r.candidate.effect.name)] = r
+    """The JSON-safe content of ``discovery.json`` (schema of issue 5, extended by issue 13)."""
+    first_it = next((it for it in res.iterations if it.candidates and not it.restarted), None)
+    refit_by_name = {r.candidate.effect.name: r for r in (first_it.refits if first_it else ())}
     candidates = []
-    if first is not None:
-        for rank, c in enumerate(first.candidates, 1):
-            d = c.to_dict()
-            d["rank"] = rank
-            r = refit_by_iter.get((0, c.effect.name))
-            if r is not None:
-                d["heldout_delta_score"] = r.val_after - r.val_before
-                d["heldout_mse_after"] = r.evaluation.mse("validation")
-                d["heldout_mse_before"] = res.before.mse("validation")
-                d["lr_p_adjusted"] = r.lr_p_adjusted
-                d["accepted"] = r.accepted
-                d["reasons"] = list(r.reasons)
-            d["confusable_partners"] = [n for n, _ in c.confusable] + [
-                n for n in c.effect.partners if n not in {m for m, _ in c.confusable}]
-            candidates.append(d)
+    for rank, c in enumerate(res.first_ranking, 1):
+        d = c.to_dict()
+        d["rank"] = rank
+        r = refit_by_name.get(c.effect.name)
+        if r is not None:
+            d["heldout_delta_score"] = r.val_after - r.val_before
+            d["heldout_mse_after"] = r.evaluation.mse("validation") if r.evaluation is not None else None
+            d["heldout_mse_before"] = res.before.mse("validation")
+            d["lr_p_adjusted"] = r.lr_p_adjusted
+            d["accepted"] = r.accepted
+            d["reasons"] = list(r.reasons)
+        d["confusable_partners"] = [n for n, _ in c.confusable] + [
+            n for n in c.effect.partners if n not in {m for m, _ in c.confusable}]
+        candidates.append(d)
     accepted = []
     for r in res.accepted:
         eff = r.candidate.effect
@@ -64,12 +64,19 @@ def discovery_dict(res: DiscoveryResult) -> dict:
                          "val_drop": r.val_drop, "lr_p_adjusted": r.lr_p_adjusted})
 
     def params(result):
+        if result is None:
+            return {}
         return {e.name: {"value": e.value, "stderr": e.stderr,
                          "interval95": None if e.interval95 is None else list(e.interval95), "unit": e.unit,
                          "at_bound": e.at_bound} for e in result.estimates}
 
+    v = verdict_of(res.verdict)
+    first = res.iterations[0] if res.iterations else None
     return _safe({
         "verdict": res.verdict,
+        "headline": plain(res.headline),
+        "verdict_meaning": v.meaning,
+        "exit_code": v.exit_code,
         "found": list(res.found),
         "ambiguous": list(res.ambiguous),
         "separating_experiment": res.separating,
@@ -87,8 +94,16 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         "residual_tests": {"before": {k: v.to_dict() for k, v in (first.tests.items() if first else {})},
                            "after": {k: v.to_dict() for k, v in res.final_tests.items()}},
         "iterations": [it.to_dict() for it in res.iterations],
-        "options": {k: getattr(res.options, k) for k in res.options.__dataclass_fields__},
+        "steps": [s.to_dict() for s in res.steps],
+        "nominal_routes": [r.to_dict() for r in res.nominal_routes],
+        "nominal_parameters_at_bounds": list(res.at_bounds),
+        "nominal_improvements": list(res.improvements),
+        "rule_failures": list(res.rule_failures),
+        "options": res.options.to_dict(),
         "wall_time": res.wall_time,
+        "performance": {"wall_time": res.wall_time, "nominal_fit_time": res.nominal_fit_time,
+                        "ratio_to_nominal_fit": res.speed_ratio, "peak_memory_mb": dict(res.peak_memory_mb),
+                        "workers": res.options.workers},
     })
 
 
@@ -104,15 +119,22 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     """``report.md``: verdict, error before/after, ranked candidates, accepted effects, residual tests."""
     d = d or discovery_dict(res)
     lines = [f"# {title}", ""]
-    verdict = {"found": f"**found**: {', '.join(res.found)}",
-               "ambiguous": f"**ambiguous** between {', '.join(res.ambiguous)} — separate with: {res.separating}",
-               "nothing_missing": "**nothing missing** (no library effect improves held-out error and passes the tests)"}
-    lines.append(f"Verdict: {verdict[res.verdict]}.")
-    if res.unexplained:
-        lines.append("")
-        lines.append("The residuals are not white, but no library effect passes the acceptance rules: something "
-                     "may be missing that the library cannot name (or the noise is coloured). Nothing is reported "
-                     "as discovered.")
+    lines.append(f"Verdict: {res.headline}.")
+    lines += ["", f"({verdict_of(res.verdict).meaning}.)"]
+    if res.at_bounds:
+        lines += ["", "Nominal parameters at a bound (a sign that the nominal absorbs a missing effect): "
+                  + ", ".join(f"{b['name']} = {_fmt(b['value'])} {b['unit']} ({b['bound']} bound)"
+                              for b in res.at_bounds) + "."]
+    for note in res.improvements:
+        lines += ["", f"The nominal improved — {note}. Every gain is measured against the best nominal."]
+    for note in res.rule_failures:
+        lines += ["", f"Rule failure: {note}."]
+    failed = [s for s in res.steps if s.status != "ok"]
+    if failed:
+        lines += ["", "## Steps that failed or were skipped", ""]
+        for s in failed:
+            where = "nominal" if s.iteration < 0 else f"iteration {s.iteration}"
+            lines.append(f"- {s.step} ({where}): **{s.status}** — {s.reason or 'no reason given'}")
     lines += ["", f"Noise σ: {', '.join(f'{k} = {v:.3g}' for k, v in res.sigma.items())} ({res.sigma_source}).", ""]
     lines += ["## Free-run error before and after", "",
               "| split | output | MSE before | MSE after | NRMSE before | NRMSE after |", "|---|---|---|---|---|---|"]
@@ -124,16 +146,22 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
             lines.append(f"| {s} | {o} | {_fmt(b['mse'][o])} | {_fmt(a['mse'].get(o))} | {_fmt(b['nrmse'][o])} | "
                          f"{_fmt(a['nrmse'].get(o))} |")
     lines += ["", "Selection used the validation split only; the test split is reported, never used to decide.", ""]
-    lines += ["## Ranked candidates (first iteration)", "",
-              "Ranked by the output-space score (LM) statistic (AD sensitivities ∂y/∂ξ at ξ = 0, nominal parameter and "
-              "initial-state columns projected out; its p-value assumes white residuals and is for ranking only); "
-              "the force-space partial R² of the residual force is shown for comparison.", "",
-              "| rank | effect | shape | score (LM) | p (χ²) | partial R² (force) | Δ val score | LR p (adj.) | accepted "
-              "| confusable |",
+    lines += ["## Nominal fit", "", "| route | cost | converged | status | wall time s | used |", "|---|---|---|---|---|---|"]
+    for r in d["nominal_routes"]:
+        lines.append(f"| {r['route']} | {_fmt(r['cost'])} | {'yes' if r['success'] else 'no'} | {r['status']} | "
+                     f"{_fmt(r['wall_time'], '.1f')} | {'yes' if r['used'] else ''} |")
+    lines += ["", "## Ranked candidates (first iteration from the best nominal)", "",
+              "Two pieces of evidence: the output-space score (LM) statistic (AD sensitivities ∂y/∂ξ at ξ = 0, nominal "
+              "parameter and initial-state columns projected out; its p-value assumes white residuals and is for "
+              "ranking only) and the force-space partial R² of the residual force. Candidates are ordered by their "
+              "better rank of the two; both top lists are refitted.", "",
+              "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | Δ val score | "
+              "LR p (adj.) | accepted | confusable |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in d["candidates"]:
-        lines.append(f"| {c['rank']} | {c['name']} {c['title']} | {c['shape'] or '—'} | {_fmt(c.get('score'))} | "
-                     f"{_fmt(c.get('score_p_value'))} | {_fmt(c['partial_r2'])} | {_fmt(c.get('heldout_delta_score'))} | "
+        lines.append(f"| {c['rank']} | {c['name']} {c['title']} | {c['shape'] or '—'} | {_fmt(c.get('score'))} "
+                     f"[{_fmt(c.get('rank_score'))}] | {_fmt(c.get('score_p_value'))} | {_fmt(c['partial_r2'])} "
+                     f"[{_fmt(c.get('rank_force'))}] | {_fmt(c.get('heldout_delta_score'))} | "
                      f"{_fmt(c.get('lr_p_adjusted'))} | "
                      f"{'yes' if c.get('accepted') else ('no' if 'accepted' in c else 'not refitted')} | "
                      f"{', '.join(c['confusable_partners']) or '—'} |")
@@ -183,11 +211,17 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         w = ra.get(k, {})
         lines.append(f"| {k} | {_fmt(v['ljung_box_q'])} | {_fmt(v['ljung_box_p'])} | {_fmt(w.get('ljung_box_q'))} | "
                      f"{_fmt(w.get('ljung_box_p'))} | {v['acf_outside']}/{w.get('acf_outside', '—')} |")
-    if res.iterations and res.iterations[0].force is not None:
-        f = res.iterations[0].force
+    force_it = next((it for it in res.iterations if it.force is not None), None)
+    if force_it is not None:
+        f = force_it.force
         lines += ["", f"Residual force: λ = {f.lam:.3g} (discrepancy principle, χ²/sample = {f.chi2_per_sample:.3f}), "
-                      f"{f.solves} evaluations, {f.wall_time:.1f} s."]
-    lines += ["", f"Wall time {res.wall_time:.1f} s.", ""]
+                      f"{f.solves} evaluations, {f.wall_time:.1f} s, success: {'yes' if f.success else 'no'}."]
+    perf = d["performance"]
+    mem = perf.get("peak_memory_mb") or {}
+    lines += ["", f"Wall time {res.wall_time:.1f} s = {_fmt(perf.get('ratio_to_nominal_fit'), '.2f')} × the nominal "
+                  f"fit ({_fmt(perf.get('nominal_fit_time'), '.1f')} s), {perf['workers']} refit worker(s); peak memory "
+                  f"{_fmt(mem.get('process'), '.0f')} MiB (this process), {_fmt(mem.get('largest_worker'), '.0f')} MiB "
+                  "(largest worker).", ""]
     return "\n".join(lines)
 
 
@@ -195,8 +229,8 @@ def plot_force(res: DiscoveryResult, ax=None):
     """ŵ against the key state of the accepted (or top) effect, with the fitted term overlaid; returns the Figure."""
     import matplotlib.pyplot as plt
 
-    it = res.iterations[0] if res.iterations else None
-    if it is None or it.force is None:
+    it = next((i for i in res.iterations if i.force is not None), None)
+    if it is None:
         return None
     force = it.force
     if ax is None:
@@ -208,14 +242,12 @@ def plot_force(res: DiscoveryResult, ax=None):
     key = rate
     if cand is not None and cand.effect.term.get("kind", "").split(".")[0] in ("cable", "stopper"):
         key = ang
-    from ..analysis.discovery import _blocks, _target
-
     win = res.options.weak_window
     nd = len(force.dofs)
     xstate = np.concatenate([np.repeat(f.x[: f.w.shape[0] * f.interval].reshape(f.w.shape[0], f.interval, -1)
                                        .mean(axis=1)[:, key:key + 1], nd, axis=1).ravel() for f in force.fits])
-    xs = _blocks(force, xstate, win).reshape(-1, nd)[:, 0]
-    ws = _blocks(force, _target(force), win).reshape(-1, nd)[:, 0] * force.w_scale[0]
+    xs = weak_blocks(force, xstate, win).reshape(-1, nd)[:, 0]
+    ws = weak_blocks(force, force_target(force), win).reshape(-1, nd)[:, 0] * force.w_scale[0]
     ax.plot(xs, ws, ".", ms=4, alpha=0.7, label=f"residual force ŵ ({win}-interval means)")
     if cand is not None and cand.column.size == ws.size * nd:
         term = cand.column.reshape(-1, nd)[:, 0] * force.w_scale[0]
@@ -231,8 +263,8 @@ def plot_before_after(res: DiscoveryResult, split: str = "test"):
     """Measured output and the free runs before and after, for every experiment of ``split``."""
     import matplotlib.pyplot as plt
 
-    recs_b = res.before.records.get(split, {})
-    if not recs_b:
+    recs_b = res.before.records.get(split, {}) if res.before is not None else {}
+    if not recs_b or res.after is None or split not in res.after.records:
         return None
     names = list(recs_b)
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.4 * len(names)), squeeze=False)

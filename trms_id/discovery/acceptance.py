@@ -1,0 +1,347 @@
+"""Acceptance of a refitted candidate (discovery.md §1.7 as amended by §5) and the choice among those that pass.
+
+A candidate's gain is always measured against the **best nominal found by any route** (:class:`Baseline`:
+the nominal fit, or a null refit that ended lower). Rules, each giving a reason when it fails:
+
+(a) the refit converged;
+(b) the validation free-run error (Σ MSE/σ²) drops by ``min_improvement`` and on most validation experiments;
+(c) a likelihood-ratio test on the training residuals, with an effective sample size corrected for residual
+    autocorrelation, is significant after a multiplicity correction over every column scored;
+(d) every effect parameter's 95 % interval is finite and strictly inside its bounds;
+(e) when the null refit (the nominal restarted from the candidate's optimum without the effect) ends
+    significantly lower than the nominal, the candidate is judged against that null refit; a gain the null refit
+    also reaches is an escape from a local optimum of the nominal, reported as "the nominal improved", never a
+    discovery (:func:`trms_id.discovery.loop` applies this rule).
+
+Residual whiteness (Ljung–Box Q before/after) is reported; it vetoes only with ``whiteness_veto``.
+A decoy is never accepted: one that passes every rule is a failure of the rules, reported and refused.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy import stats
+
+from ..analysis import residuals as _residuals
+from ..models.base import Model
+from .evaluation import SplitEvaluation, normalised_residuals, total_q
+from .options import DiscoveryOptions
+from .ranking import Candidate
+from .spec import ModelSpec
+
+
+# --- statistics -----------------------------------------------------------------------------------------
+
+def effective_sample_size(e: np.ndarray) -> float:
+    """Effective sample size of one residual signal for the likelihood-ratio test."""
+    return _residuals.effective_sample_size(e)
+
+
+def train_rss(ev: SplitEvaluation, sigma: Mapping[str, float]) -> dict[str, tuple[float, float, int]]:
+    """Per training experiment: (Σ normalised squared residual, effective sample size, N)."""
+    out = {}
+    for name, e in normalised_residuals(ev, "train", sigma).items():
+        if not np.all(np.isfinite(e)):
+            out[name] = (math.inf, 1.0, e.shape[0])
+            continue
+        neff = float(np.mean([effective_sample_size(e[:, j]) for j in range(e.shape[1])]))
+        out[name] = (float(np.sum(e ** 2)), neff, e.shape[0])
+    return out
+
+
+def lr_statistic(rss_small: Mapping[str, tuple], rss_big: Mapping[str, tuple]) -> float:
+    """Gaussian LR statistic Σ_exp N_eff·log(RSS_small/RSS_big) (N_eff of the bigger model)."""
+    lr = 0.0
+    for name, (r0, _, _) in rss_small.items():
+        if name not in rss_big:
+            continue
+        r1, neff, _ = rss_big[name]
+        if math.isfinite(r0) and math.isfinite(r1) and r1 > 0:
+            lr += neff * math.log(r0 / r1)
+        elif not math.isfinite(r0) and math.isfinite(r1):
+            return math.inf
+        elif not math.isfinite(r1):
+            return -math.inf
+    return lr
+
+
+def lr_test(rss_small, rss_big, k: int, n_tests: int) -> tuple[float, float, float]:
+    """(statistic, p-value against χ²_k, p-value after Bonferroni over ``n_tests`` columns)."""
+    lr = lr_statistic(rss_small, rss_big)
+    if math.isnan(lr) or lr == -math.inf:
+        return lr, 1.0, 1.0
+    p = float(stats.chi2.sf(lr, max(k, 1))) if math.isfinite(lr) else 0.0
+    return lr, p, min(1.0, p * max(n_tests, 1))
+
+
+# --- the best nominal -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Baseline:
+    """The best nominal fit found so far (the reference of every gain) and where it came from."""
+
+    spec: ModelSpec
+    model: Model = field(repr=False)
+    result: Any = field(repr=False)
+    evaluation: SplitEvaluation = field(repr=False)
+    tests: Mapping[str, Any] = field(repr=False)
+    source: str
+    sigma: Mapping[str, float] = field(repr=False)
+
+    @property
+    def cost(self) -> float:
+        return float(self.result.cost)
+
+    @property
+    def val(self) -> float:
+        return self.evaluation.score("validation", self.sigma)
+
+    @property
+    def per_val(self) -> dict[str, float]:
+        return self.evaluation.per_experiment("validation", self.sigma)
+
+    @property
+    def rss(self):
+        return train_rss(self.evaluation, self.sigma)
+
+    @property
+    def q(self) -> float:
+        return total_q(self.tests)
+
+
+# --- one refitted candidate -----------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class NullRefit:
+    """The nominal refitted from a candidate's optimum with the effect removed."""
+
+    cost: float
+    val: float
+    success: bool
+    status: str
+    improved_nominal: bool  # ended lower (training cost) than the baseline it was compared with
+    error: str | None = None
+
+    def to_dict(self) -> dict:
+        return {"cost": _finite(self.cost), "val_score": _finite(self.val), "success": self.success,
+                "status": self.status, "improved_nominal": self.improved_nominal, "error": self.error}
+
+
+@dataclass(frozen=True, eq=False)
+class Refit:
+    """A candidate re-embedded and refitted without disturbance, with its acceptance tests."""
+
+    candidate: Candidate
+    spec: ModelSpec
+    model: Model = field(repr=False)
+    result: Any = field(repr=False)
+    evaluation: SplitEvaluation | None = field(repr=False)
+    val_before: float
+    val_after: float
+    val_improved: int
+    val_count: int
+    lr_stat: float
+    lr_p: float
+    lr_p_adjusted: float
+    params_ok: bool
+    residuals_improved: bool
+    q_before: float
+    q_after: float
+    accepted: bool
+    reasons: tuple[str, ...]
+    tests: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    null: NullRefit | None = None
+    error: str | None = None
+    wall_time: float = 0.0
+    baseline: str = "nominal fit"
+    n_tests: int = 1  # columns scored: the multiplicity of the LR test
+    passed_rules: bool = False  # passed every rule (before the decoy refusal and the choice among passing ones)
+
+    @property
+    def val_drop(self) -> float:
+        return 1.0 - self.val_after / self.val_before if self.val_before > 0 else 0.0
+
+    def effect_estimates(self) -> list[dict]:
+        if self.result is None:
+            return []
+        return [e.to_dict() for e in self.result.estimates if e.name in self.candidate.parameters]
+
+    def to_dict(self) -> dict:
+        return {"name": self.candidate.effect.name, "success": bool(self.result is not None and self.result.success),
+                "status": None if self.result is None else str(self.result.status), "error": self.error,
+                "baseline": self.baseline, "val_score_before": _finite(self.val_before),
+                "val_score_after": _finite(self.val_after), "val_drop": _finite(self.val_drop),
+                "val_improved": self.val_improved, "val_count": self.val_count,
+                "lr_stat": _finite(self.lr_stat), "lr_p": self.lr_p, "lr_p_adjusted": self.lr_p_adjusted,
+                "params_ok": self.params_ok, "residuals_improved": self.residuals_improved,
+                "ljung_box_q_before": _finite(self.q_before), "ljung_box_q_after": _finite(self.q_after),
+                "passed_rules": self.passed_rules, "accepted": self.accepted, "reasons": list(self.reasons),
+                "null_refit": None if self.null is None else self.null.to_dict(),
+                "effect_parameters": self.effect_estimates(), "wall_time": self.wall_time,
+                "mse_after": ({s: self.evaluation.mse(s) for s in ("train", "validation", "test")}
+                              if self.evaluation is not None else None)}
+
+
+def _finite(v) -> float | None:
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def params_admissible(result, names: Sequence[str]) -> bool:
+    """"Not at a bound, finite CI": every 95 % interval lies strictly inside the parameter's bounds.
+
+    (The estimator's own at_bound flag is relative to the bound *width*, which for a one-sided bound
+    [0, 10] flags every small physical value.)"""
+    ests = {e.name: e for e in result.estimates}
+    return all(n in ests and ests[n].interval95 is not None
+               and all(math.isfinite(v) for v in ests[n].interval95)
+               and ests[n].interval95[0] > ests[n].lower and ests[n].interval95[1] < ests[n].upper
+               for n in names)
+
+
+def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baseline: Baseline,
+           options: DiscoveryOptions, n_tests: int, null: NullRefit | None = None) -> Refit:
+    """Apply rules (a)–(e) to one refit outcome (:class:`~trms_id.discovery.refit.FitOutcome`) against ``baseline``."""
+    sigma = baseline.sigma
+    val_before, per_before, q_before = baseline.val, baseline.per_val, baseline.q
+    if not outcome.ok:
+        return Refit(candidate, spec, model, outcome.result, outcome.evaluation, val_before, math.inf, 0,
+                     len(per_before), math.nan, 1.0, 1.0, False, False, q_before, math.inf, False,
+                     (f"refit failed: {outcome.error}",), outcome.tests, null, outcome.error, outcome.wall_time,
+                     baseline.source, n_tests)
+    res, ev = outcome.result, outcome.evaluation
+    val_after = ev.score("validation", sigma)
+    per_after = ev.per_experiment("validation", sigma)
+    improved = sum(per_after.get(k, math.inf) < per_before[k] for k in per_before)
+    lr, lr_p, lr_adj = lr_test(baseline.rss, train_rss(ev, sigma), len(candidate.parameters), n_tests)
+    ok_params = params_admissible(res, candidate.parameters)
+    q_after = total_q(outcome.tests)
+    reasons = []
+    if not res.success:
+        reasons.append(f"refit did not converge ({res.status})")
+    if not ev.finite("train"):
+        reasons.append("refit free run not finite on the training data")
+    drop = 1.0 - val_after / val_before if val_before > 0 and math.isfinite(val_after) else 0.0
+    if not (drop >= options.min_improvement and improved * 2 > len(per_before)):
+        reasons.append(f"validation error dropped by {100 * drop:.1f} % on {improved}/{len(per_before)} "
+                       f"experiments (needs ≥ {100 * options.min_improvement:.0f} % on most)")
+    if not lr_adj < options.alpha:
+        reasons.append(f"likelihood-ratio test not significant (p = {lr_adj:.3g} after correcting for "
+                       f"{n_tests} columns scored)")
+    if not ok_params:
+        reasons.append("effect parameter at a bound or without a finite confidence interval")
+    if options.whiteness_veto and not q_after < q_before:
+        reasons.append("residual whiteness did not improve (Ljung–Box Q)")
+    passed = not reasons
+    return Refit(candidate, spec, model, res, ev, val_before, val_after, improved, len(per_before), lr, lr_p, lr_adj,
+                 ok_params, q_after < q_before, q_before, q_after, passed, tuple(reasons), outcome.tests, null, None,
+                 outcome.wall_time, baseline.source, n_tests, passed)
+
+
+# --- the choice among passing candidates ----------------------------------------------------------------
+
+def heldout_difference_p(a: Refit, b: Refit, sigma: Mapping[str, float] | None = None, blocks: int = 10) -> float:
+    """Two-sided p-value that two refits predict the validation experiments equally well (Diebold–Mariano).
+
+    d_k = Σ_o (e_a,k,o² − e_b,k,o²)/σ_o² per sample. Free-run errors are slow, so d is strongly
+    autocorrelated: its mean is tested with batch means — each validation experiment is cut into
+    ``blocks`` contiguous blocks, and the block means of d get a one-sample t-test (dof = blocks − 1).
+    """
+    means = []
+    for name, ra in a.evaluation.records.get("validation", {}).items():
+        rb = b.evaluation.records["validation"].get(name)
+        if rb is None:
+            continue
+        sig = np.array([float((sigma or {}).get(o, 1.0)) for o in ra["outputs"]])
+        d = np.sum(((ra["y"] - ra["y_sim"]) / sig) ** 2 - ((rb["y"] - rb["y_sim"]) / sig) ** 2, axis=1)
+        if not np.all(np.isfinite(d)):
+            return 0.0
+        nb = max(2, min(blocks, d.size // 5))
+        means += [float(np.mean(c)) for c in np.array_split(d, nb)]
+    m = np.asarray(means)
+    if m.size < 2:
+        return 1.0
+    sd = float(np.std(m, ddof=1))
+    if sd == 0:
+        return 1.0 if float(np.mean(m)) == 0 else 0.0
+    t = float(np.mean(m)) / (sd / math.sqrt(m.size))
+    return float(2.0 * stats.t.sf(abs(t), m.size - 1))
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The outcome of :func:`select`: the chosen refit, a tie, and the rule failures (decoys that passed)."""
+
+    chosen: Any
+    ambiguous: tuple[str, ...] = ()
+    separating: str = ""
+    rule_failures: tuple[str, ...] = ()
+
+    def __iter__(self):  # (chosen, ambiguous, separating), as select() returned before
+        return iter((self.chosen, self.ambiguous, self.separating))
+
+
+def select(refits: Sequence[Refit], options: DiscoveryOptions,
+           sigma: Mapping[str, float] | None = None) -> Selection:
+    """Choose among the refitted candidates that passed every acceptance rule (discovery.md §1.7, §5).
+
+    Rules, on validation data only:
+
+    * a decoy is never chosen. A decoy that would have been chosen — it passes every rule and no physical
+      effect does, or it beats the best passing physical effect by more than ``decoy_margin`` (relative
+      validation error) — is a failure of the rules, reported in ``rule_failures`` and refused, and so is that
+      physical effect (a non-physical term explains the residual better, so it is not specific evidence); a
+      passing decoy that a physical effect matches within the margin simply loses to it;
+    * among physical effects, the passing one with the lowest validation error leads;
+    * a passing candidate that is confusable with the leader (|ρ| > ``confusable_rho`` of the projected
+      output signatures, or a declared partner) and whose validation error is within ``ambiguity_margin``
+      of it (or within ``ambiguity_max`` without a significant held-out difference, see
+      :func:`heldout_difference_p`) is a tie: nothing is chosen, and the experiment that separates them is named.
+    """
+    passing = sorted([r for r in refits if r.accepted], key=lambda r: r.val_after)
+    if not passing:
+        return Selection(None)
+    decoys = [r for r in passing if r.candidate.effect.decoy]
+    real = [r for r in passing if not r.candidate.effect.decoy]
+
+    def failure(r: Refit) -> str:
+        return (f"decoy {r.candidate.effect.name} ({r.candidate.effect.title}) would have been accepted "
+                f"(validation drop {100 * r.val_drop:.1f} %, LR p = {r.lr_p_adjusted:.3g}): a failure of the rules; "
+                "refused")
+
+    if not real:
+        return Selection(None, rule_failures=(failure(decoys[0]),))
+    best = real[0]
+    if decoys and decoys[0].val_after * (1.0 + options.decoy_margin) < best.val_after:
+        d = decoys[0].candidate.effect.name
+        return Selection(None, rule_failures=(failure(decoys[0]),
+            f"{best.candidate.effect.name} refused as well: decoy {d} explains the validation data more than "
+            f"{100 * options.decoy_margin:.0f} % better, so the physical effect is not specific evidence"))
+    failures: tuple[str, ...] = ()
+
+    def tie(r: Refit) -> bool:
+        a, b = best.candidate, r.candidate
+        related = (b.effect.name in {n for n, _ in a.confusable} or a.effect.name in {n for n, _ in b.confusable}
+                   or b.effect.name in a.effect.partners or a.effect.name in b.effect.partners)
+        rel = abs(r.val_after - best.val_after) / max(best.val_after, 1e-300)
+        if not related:
+            return False
+        if rel < options.ambiguity_margin:
+            return True
+        return rel < options.ambiguity_max and heldout_difference_p(best, r, sigma) > options.ambiguity_alpha
+
+    ties = [r for r in real if r is not best and tie(r)]
+    if not ties:
+        return Selection(best, rule_failures=failures)
+    amb = (best.candidate.effect.name,) + tuple(r.candidate.effect.name for r in ties)
+    sep = "; ".join(f"{best.candidate.effect.name} vs {r.candidate.effect.name}: "
+                    f"{best.candidate.effect.separating_experiment(r.candidate.effect.name)}" for r in ties)
+    return Selection(None, amb, sep, failures)
+
+
+def refused(refit: Refit, reason: str) -> Refit:
+    """``refit`` marked not accepted, with ``reason`` added."""
+    return replace(refit, accepted=False, reasons=refit.reasons + (reason,))

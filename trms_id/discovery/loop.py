@@ -1,0 +1,450 @@
+"""The discovery loop: best nominal → residual tests → residual force → ranked library → refits → acceptance.
+
+Selection uses validation experiments only; test experiments are evaluated for the report and never enter a
+decision. Every "after" number comes from a refit of the augmented physical model (hard continuity, no
+disturbance), never from the disturbance fit. No step raises out of the loop on a numerical failure: it is
+recorded (:class:`~trms_id.discovery.result.StepRecord`) and the loop goes on where it can.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy import stats
+
+from ..analysis.force import extract_force
+from ..analysis.residuals import combine
+from ..effects import EffectLibrary, default_library
+from ..errors import EstimationError, ModelError, TrmsIdError
+from ..estimation import EstimationOptions, Experiment
+from ..params import ParameterSet
+from .acceptance import Baseline, NullRefit, Refit, assess, lr_statistic, refused, select, train_rss
+from .evaluation import SPLITS, noise_levels, run_residual_tests
+from .options import DiscoveryOptions
+from .ranking import Ranking, rank_candidates, refit_order
+from .refit import FitJob, FitOutcome, FitRunner, null_start, peak_memory_mb, run_fit_job, start_parameters
+from .result import DiscoveryResult, Iteration, NominalRoute, StepRecord
+from .retest import Addition, retest_additions
+from .spec import ModelSpec
+
+log = logging.getLogger(__name__)
+
+_NUMERICAL = (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError, IndexError, TrmsIdError)
+
+
+def _at_bounds(result) -> list[dict]:
+    """Fitted nominal parameters at a bound (the estimator's flag): a sign the nominal absorbs a missing effect."""
+    out = []
+    for e in result.estimates:
+        if e.at_bound:
+            side = "lower" if abs(e.value - e.lower) <= abs(e.upper - e.value) else "upper"
+            out.append({"name": e.name, "value": e.value, "bound": side,
+                        "limit": e.lower if side == "lower" else e.upper, "unit": e.unit})
+    return out
+
+
+def _route(label: str, oc: FitOutcome, used: bool = False) -> NominalRoute:
+    res = oc.result
+    cost = float(res.cost) if res is not None and math.isfinite(float(res.cost)) else None
+    return NominalRoute(label, cost, bool(res is not None and res.success),
+                        str(res.status) if res is not None else "error", oc.wall_time, used, oc.error)
+
+
+def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
+    """True when ``b`` is a better nominal than ``a``: usable where ``a`` is not, or usable with a lower cost."""
+    if a is None or not a.usable:
+        return b.usable or (a is None and b.ok)
+    return b.usable and float(b.result.cost) < float(a.result.cost)
+
+
+def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOptions, sigma, options, runner,
+                steps: list) -> tuple[FitOutcome, list[NominalRoute], float]:
+    """The nominal at its best: the configured start, a continuation when it stops short, a multistart when suspect.
+
+    Returns ``(best outcome, routes, wall time of the configured-start fit)``.
+    """
+    lags = options.lags
+    job = FitJob("nominal fit", spec, params, splits, replace(est, multistart=options.nominal_starts), sigma, lags)
+    first = run_fit_job(job)  # in this process: nothing else to run meanwhile
+    t_nominal = first.wall_time
+    routes = [("configured start" + (f" + {options.nominal_starts - 1} draws" if options.nominal_starts > 1 else ""),
+               first)]
+    best = first
+    if first.ok and not first.result.success:
+        # Continuation: the solver stopped short (iteration limit, restoration): go on from where it stopped.
+        cont = run_fit_job(replace(job, label="nominal continuation", start=first.result.parameters))
+        routes.append(("continuation from the stopped fit", cont))
+        if _better(best, cont):
+            best = cont
+    if not first.ok:
+        steps.append(StepRecord("nominal fit", "failed", first.error or "no result", -1, first.wall_time))
+    suspect = not best.usable or bool(best.ok and _at_bounds(best.result))
+    if suspect and options.suspect_starts > options.nominal_starts:
+        start = best.result.parameters if best.ok else params
+        ms = run_fit_job(replace(job, label="nominal multistart", start=start,
+                                 options=replace(est, multistart=options.suspect_starts, seed=est.seed)))
+        why = "did not converge" if not best.usable else "parameters at bounds"
+        routes.append((f"multistart ({options.suspect_starts} starts; the nominal {why})", ms))
+        if _better(best, ms):
+            best = ms
+    return best, [_route(label, oc, oc is best) for label, oc in routes], t_nominal
+
+
+def _baseline(spec: ModelSpec, oc: FitOutcome, source: str, sigma) -> Baseline:
+    return Baseline(spec, spec.build(), oc.result, oc.evaluation, oc.tests, source, sigma)
+
+
+def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[str, Sequence[Experiment]],
+             estimation: EstimationOptions | None = None, options: DiscoveryOptions | None = None,
+             library: EffectLibrary | None = None,
+             initial_additions: Sequence[str | tuple[str, Mapping[str, Any]]] = ()) -> DiscoveryResult:
+    """Run the discovery loop.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        The nominal model structure.
+    parameters : ParameterSet, optional
+        Start values, bounds and free flags of the nominal parameters (default: the model's).
+    splits : mapping split -> experiments
+        ``train`` (fit), ``validation`` (selection; required), ``test`` (reported only).
+    estimation : EstimationOptions
+        Options of every fit; ``noise_sigma`` (if given for all outputs) is the noise level.
+    options : DiscoveryOptions
+    library : EffectLibrary, optional
+        Default: :func:`trms_id.effects.default_library` (restricted by ``options.library``).
+    initial_additions : sequence of effect names or (name, shape options) pairs
+        Effects added by an earlier discovery run (looked up in the unrestricted ``library``): they are
+        part of the starting model, and like every addition of this run they are re-tested after each new
+        acceptance and dropped when no longer significant (discovery.md §1.8).
+
+    Raises
+    ------
+    EstimationError
+        For inputs that cannot be run (no validation data, unknown effect names); numerical failures of any
+        step are results (``steps``, the verdict), never exceptions.
+    """
+    t_start = time.perf_counter()
+    estimation = estimation or EstimationOptions()
+    options = options or DiscoveryOptions()
+    library = library or default_library()
+    full_library = library
+    active: list[Addition] = []
+    base_names = set(spec.build().parameters.names) if initial_additions else set()
+    for item in initial_additions:
+        name, shape = (item, {}) if isinstance(item, str) else (item[0], dict(item[1]))
+        try:
+            eff = full_library[name]
+        except KeyError as exc:
+            raise EstimationError(f"initial_additions (--previous): {exc.args[0]}") from None
+        spec = spec.with_added(eff.spec(shape))
+        new_names = tuple(n for n in spec.build().parameters.names if n not in base_names)
+        base_names |= set(new_names)
+        active.append(Addition(name, eff.spec(shape), new_names, -1))
+    if options.library is not None:
+        try:
+            library = library.subset(options.library)
+        except KeyError as exc:
+            raise EstimationError(f"discovery.library: {exc.args[0]}") from None
+    for s in ("train", "validation"):
+        if not splits.get(s):
+            raise EstimationError(f"data.{s}: discovery needs at least one {s} experiment (selection is on "
+                                  "validation, never on the training data)")
+    splits = {s: tuple(splits.get(s, ())) for s in SPLITS}
+    model0 = spec.build()
+    params0 = parameters if parameters is not None else model0.parameters
+    if active and parameters is not None:
+        params0 = start_parameters(model0.parameters, parameters)  # the seeded terms start at their defaults
+    sigma, sigma_source = noise_levels(list(splits["train"]) + list(splits["validation"]), estimation)
+    est = replace(estimation, noise_sigma={**sigma, **dict(estimation.noise_sigma)})
+    steps: list[StepRecord] = []
+    with FitRunner(options.workers) as runner:
+        return _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner,
+                     t_start)
+
+
+def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner, t_start):
+    initial_names = tuple(a.name for a in active)
+    nominal_oc, routes, t_nominal = fit_nominal(spec, params0, splits, est, sigma, options, runner, steps)
+    model0 = spec.build()
+
+    def finish(verdict, base, first_base, iterations, accepted, ambiguous="", separating="", unexplained=False,
+               dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None):
+        runner.close()  # finished workers report their peak memory to RUSAGE_CHILDREN
+        nom = first_base
+        return DiscoveryResult(
+            verdict, spec, base.spec if base is not None else spec, nom.model if nom else model0,
+            base.model if base is not None else model0, nom.result if nom else nominal_oc.result,
+            base.result if base is not None else nominal_oc.result, nom.evaluation if nom else nominal_oc.evaluation,
+            base.evaluation if base is not None else nominal_oc.evaluation, tuple(iterations), tuple(accepted),
+            tuple(ambiguous), separating, sigma, sigma_source,
+            final_tests if final_tests is not None else (base.tests if base is not None else {}), unexplained,
+            options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps), tuple(routes),
+            tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
+            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(), detail)
+
+    if not nominal_oc.usable:
+        res = nominal_oc.result
+        if not nominal_oc.ok:
+            why = nominal_oc.error
+        elif not res.success:
+            why = f"the solver stopped with {res.status} (continuation and multistart did not converge either)"
+        elif not math.isfinite(float(res.cost)):
+            why = "non-finite training cost"
+        else:
+            why = "non-finite free-run residuals on the training data"
+        steps.extend(StepRecord(s, "skipped", "the nominal fit failed") for s in
+                     ("residual tests", "residual force", "ranking", "refits"))
+        if nominal_oc.evaluation is None:
+            # nothing to report as "before": an empty evaluation (the report says the nominal failed)
+            from .evaluation import SplitEvaluation
+            empty = SplitEvaluation({})
+            nominal_oc = replace(nominal_oc, evaluation=empty)
+        nb = Baseline(spec, model0, nominal_oc.result, nominal_oc.evaluation, nominal_oc.tests, "nominal fit",
+                      sigma) if nominal_oc.result is not None else None
+        return finish("nominal_failed", nb, nb, [], [], detail=why)
+
+    base = _baseline(spec, nominal_oc, "nominal fit", sigma)
+    first_base = base
+    iterations: list[Iteration] = []
+    accepted: list[Refit] = []
+    accepted_at: list[int] = []
+    dropped = []
+    improvements: list[str] = []
+    rule_failures: list[str] = []
+    ambiguous: tuple[str, ...] = ()
+    separating = ""
+    end = "white"
+    restarts = 0
+    it = 0
+    crit = float(stats.chi2.isf(options.alpha, 1))
+    while True:
+        t_it = time.perf_counter()
+        tests = base.tests
+        det = combine(tests, options.alpha)
+        if not tests:
+            steps.append(StepRecord("residual tests", "failed", "no finite training residual", it))
+        if not det.detected or it == options.max_additions:
+            end = "white" if not det.detected else "max_additions"
+            iterations.append(Iteration(it, det, tests, None, (), (), None, (), "", time.perf_counter() - t_it))
+            break
+        # --- residual force --------------------------------------------------------------------------------
+        force = None
+        t0 = time.perf_counter()
+        try:
+            x0s = [np.array([f.x0.get(s, 0.0) for s in base.model.state_names]) for f in base.result.experiments]
+            force = extract_force(base.model, base.result.parameters.values, splits["train"], x0s, sigma,
+                                  interval=est.shooting_interval, integrator=est.integrator)
+            if not force.success:
+                steps.append(StepRecord("residual force", "failed", force.failure, it, time.perf_counter() - t0))
+                force = force if force.usable else None
+        except _NUMERICAL as exc:
+            steps.append(StepRecord("residual force", "failed", f"{type(exc).__name__}: {exc}; candidates ranked "
+                                    "by the output-space score only", it, time.perf_counter() - t0))
+        # --- ranking ---------------------------------------------------------------------------------------
+        score_data = {"experiments": splits["train"], "integrator": est.integrator, "sigma": sigma,
+                      "x0s": [dict(f.x0) for f in base.result.experiments],
+                      "x0_free": [e.free_states(base.model) for e in splits["train"]]}
+        t0 = time.perf_counter()
+        try:
+            ranking = rank_candidates(base.spec, base.model, base.result.parameters, force, library, options,
+                                      score_data)
+        except _NUMERICAL as exc:
+            steps.append(StepRecord("ranking", "failed", f"{type(exc).__name__}: {exc}", it, time.perf_counter() - t0))
+            ranking = Ranking((), 0)
+        for name, why in ranking.skipped:
+            steps.append(StepRecord(f"score of {name}", "failed", why, it))
+        cands = list(ranking.candidates)
+        if not cands:
+            end = "no_candidates"
+            iterations.append(Iteration(it, det, tests, force, (), (), None, (), "", time.perf_counter() - t_it,
+                                        ranking=ranking))
+            break
+        # --- refits ----------------------------------------------------------------------------------------
+        at_bounds = bool(_at_bounds(base.result))
+        first, rest = refit_order(cands, options, at_bounds)
+        n_tests = max(ranking.columns_scored, len(first))
+        refits = _refit(first, base, splits, est, sigma, options, runner, n_tests)
+        # more candidates while the time budget allows (refits are cheap where the nominal is)
+        budget = options.refit_budget * t_nominal
+        spent = sum(r.wall_time for r in refits) / max(options.workers, 1)
+        per = (sum(r.wall_time for r in refits) / len(refits)) / max(options.workers, 1) if refits else math.inf
+        room = min(len(rest), options.max_refits - len(refits),
+                   int((budget - spent) / per) if per > 0 and math.isfinite(per) else 0)
+        if room > 0:
+            refits += _refit(rest[:room], base, splits, est, sigma, options, runner, n_tests)
+        # --- null refits: is the gain reachable without the effect? -------------------------------------------
+        better = None
+        if options.null_refit:
+            refits, better = _null_refits(refits, base, splits, est, sigma, options, runner, crit)
+        if better is not None:
+            note = (f"iteration {it}: the nominal improved — the null refit of {better[1]} (nominal restarted from "
+                    f"its optimum without the effect) ended at training cost {float(better[0].result.cost):.6g} "
+                    f"< {base.cost:.6g}")
+            improvements.append(note)
+            if restarts < options.max_nominal_restarts:
+                restarts += 1
+                refits = [refused(r, "superseded: the nominal improved; candidates re-ranked from the better "
+                                     "nominal") if r.accepted else r for r in refits]
+                iterations.append(Iteration(it, det, tests, force, tuple(cands), tuple(refits), None, (), "",
+                                            time.perf_counter() - t_it, ranking=ranking, restarted=note))
+                base = _baseline(base.spec, better[0], f"null refit of {better[1]} (iteration {it})", sigma)
+                if not accepted:
+                    first_base = base  # the best nominal is the reference "before" of the whole run
+                continue
+            # no restarts left: judge every candidate against the better nominal
+            nb = _baseline(base.spec, better[0], f"null refit of {better[1]} (iteration {it})", sigma)
+            refits = [assess(r.candidate, r.spec, r.model, _as_outcome(r), nb, options, n_tests, r.null)
+                      if r.result is not None else r for r in refits]
+            base = nb
+            if not accepted:
+                first_base = base
+        sel = select(refits, options, sigma)
+        rule_failures += list(sel.rule_failures)
+        refits = [refused(r, "a decoy is never accepted") if r.accepted and r.candidate.effect.decoy else r
+                  for r in refits]
+        if sel.chosen is None:
+            refits = [refused(r, "not chosen (see the selection)") if r.accepted else r for r in refits]
+        else:
+            refits = [refused(r, f"not chosen: {sel.chosen.candidate.effect.name} explains the validation data "
+                                 "better") if r.accepted and r is not sel.chosen else r for r in refits]
+        chosen = next((r for r in refits if r.accepted), None)
+        cands = _final_order(cands, refits)
+        iterations.append(Iteration(it, det, tests, force, tuple(cands), tuple(refits), chosen, sel.ambiguous,
+                                    sel.separating, time.perf_counter() - t_it, ranking=ranking,
+                                    rule_failures=sel.rule_failures))
+        if chosen is None:
+            if sel.ambiguous:
+                ambiguous, separating = sel.ambiguous, sel.separating
+                end = "ambiguous"
+            elif refits and all(r.error is not None or r.result is None for r in refits):
+                end = "failed"
+            else:
+                end = "unexplained"
+            break
+        accepted.append(chosen)
+        accepted_at.append(it)
+        active.append(Addition(chosen.candidate.effect.name, chosen.candidate.entry(), chosen.candidate.parameters, it))
+        base = Baseline(chosen.spec, chosen.model, chosen.result, chosen.evaluation, chosen.tests,
+                        f"accepted {chosen.candidate.effect.name} (iteration {it})", sigma)
+        # §1.8: re-test every earlier addition against the new model; drop the least significant failing one
+        # and re-test the rest on the model without it, until all pass.
+        retests = []
+        while True:
+            earlier = [a for a in active if a.iteration != it]
+            if not earlier:
+                break
+            rts, fits = retest_additions(earlier, base, splits, est, options, it, runner)
+            retests += rts
+            failing = [i for i, r in enumerate(rts) if not r.kept]
+            if not failing:
+                break
+            worst = max(failing, key=lambda i: (rts[i].lr_p_adjusted, -rts[i].val_drop))
+            log.info("dropping %s at iteration %d: %s", rts[worst].name, it, "; ".join(rts[worst].reasons))
+            dropped.append(rts[worst])
+            base = fits[worst]
+            active = [a for a in active if a is not earlier[worst]]
+        if retests:
+            iterations[-1] = replace(iterations[-1], retests=tuple(retests))
+        it += 1
+    kept = {(a.name, a.iteration) for a in active}
+    accepted = [r for r, i in zip(accepted, accepted_at) if (r.candidate.effect.name, i) in kept]
+    detail = ""
+    if accepted:
+        verdict = "found"
+        if end == "unexplained":
+            detail = "residual structure remains that no further library effect explains"
+        elif end == "ambiguous":
+            detail = f"a further addition is ambiguous between {', '.join(ambiguous)}"
+    elif end == "ambiguous":
+        verdict = "ambiguous"
+    elif end in ("white", "max_additions"):
+        verdict = "nothing_missing"
+    else:
+        verdict = end  # unexplained, no_candidates, failed
+    if rule_failures:
+        detail = "; ".join(filter(None, [detail, f"{len(rule_failures)} decoy(s) passed the rules and were refused"]))
+    unexplained = verdict == "unexplained" or (verdict == "found" and end == "unexplained")
+    return finish(verdict, base, first_base, iterations, accepted, ambiguous if verdict == "ambiguous" else (),
+                  separating if verdict == "ambiguous" else "", unexplained, dropped, improvements, rule_failures,
+                  detail)
+
+
+def _final_order(cands, refits: Sequence[Refit]) -> list:
+    """The ranking the iteration ends with: refitted candidates by their held-out validation error after the
+    refit (the strongest evidence the loop has; failed refits last among them), then the candidates that were
+    not refitted in combined pre-refit order. ``rank_score``/``rank_force`` keep the pre-refit evidence."""
+    val = {r.candidate.effect.name: (r.val_after if r.result is not None and math.isfinite(r.val_after)
+                                     else math.inf) for r in refits}
+    done = sorted([c for c in cands if c.effect.name in val], key=lambda c: val[c.effect.name])
+    return done + [c for c in cands if c.effect.name not in val]
+
+
+def _as_outcome(r: Refit) -> FitOutcome:
+    return FitOutcome(r.candidate.effect.name, r.result, r.evaluation, r.tests, r.error, r.wall_time)
+
+
+def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner, n_tests: int) -> list[Refit]:
+    """Refit every candidate (in parallel) from the nominal optimum and its regression estimate; assess each."""
+    jobs, built = [], []
+    for c in cands:
+        aug_spec = base.spec.with_added(c.entry())
+        try:
+            aug = aug_spec.build()
+        except ModelError as exc:  # pragma: no cover - every ranked candidate was built once already
+            log.warning("candidate %s no longer builds: %s", c.effect.name, exc)
+            continue
+        P = start_parameters(aug.parameters, base.result.parameters, c.parameters, c.estimate)
+        jobs.append(FitJob(f"refit with {c.effect.name}", aug_spec, P, splits, est, sigma, options.lags))
+        built.append((c, aug_spec, aug))
+    outcomes = runner.run(jobs)
+    return [assess(c, s, m, oc, base, options, n_tests) for (c, s, m), oc in zip(built, outcomes)]
+
+
+def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, options, runner, crit: float):
+    """Null refits of every passing candidate; returns (refits with their null results, better nominal or None).
+
+    A null refit "improves the nominal" when its training fit is better than the baseline's by a significant
+    likelihood-ratio statistic (same effective sample size, one degree of freedom, level ``alpha``).
+    """
+    passing = [r.val_after for r in refits if r.accepted]
+    if not passing:
+        return refits, None
+    # candidates that can still be chosen or tie: within ambiguity_max of the best passing validation error
+    cut = min(passing) * (1.0 + options.ambiguity_max)
+    todo = [i for i, r in enumerate(refits) if r.accepted and r.val_after <= cut]
+    jobs = [FitJob(f"null refit of {refits[i].candidate.effect.name}", base.spec,
+                   null_start(base.result.parameters, refits[i].result.parameters), splits, est, sigma, options.lags)
+            for i in todo]
+    outcomes = runner.run(jobs)
+    out = list(refits)
+    better = None
+    base_rss = base.rss
+    for i, oc in zip(todo, outcomes):
+        r = refits[i]
+        if not oc.usable:
+            out[i] = replace(r, null=NullRefit(math.nan, math.nan, False,
+                                               str(oc.result.status) if oc.result is not None else "error", False,
+                                               oc.error))
+            continue
+        improved = lr_statistic(base_rss, train_rss(oc.evaluation, sigma)) > crit
+        null = NullRefit(float(oc.result.cost), oc.evaluation.score("validation", sigma), True,
+                         str(oc.result.status), improved)
+        if not improved:
+            out[i] = replace(r, null=null)
+            continue
+        if better is None or float(oc.result.cost) < float(better[0].result.cost):
+            better = (oc, r.candidate.effect.name)
+        # judged against its own null refit: a gain the nominal reaches without the effect is no discovery
+        own = _baseline(base.spec, oc, f"null refit of {r.candidate.effect.name}", sigma)
+        r2 = replace(assess(r.candidate, r.spec, r.model, _as_outcome(r), own, options, r.n_tests), null=null)
+        if not r2.passed_rules:
+            r2 = refused(r2, "the nominal improved: its null refit (started from this candidate's optimum without "
+                             "the effect) reaches the gain — an escape from a local optimum, not a discovery")
+        out[i] = r2
+    return out, better

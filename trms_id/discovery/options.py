@@ -1,0 +1,134 @@
+"""Settings of the discovery loop (all decisions are deterministic; every threshold is fixed before a run)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+from ..errors import EstimationError
+
+
+@dataclass(frozen=True)
+class DiscoveryOptions:
+    """Settings of the loop.
+
+    Parameters
+    ----------
+    max_additions : int
+        Upper bound on accepted effects.
+    top_k : int
+        Candidates refitted from each ranking (output-space score, force-space partial R²) per iteration:
+        the refit set is the union of both top-k lists, in combined-rank order.
+    max_refits : int
+        Upper bound on the refits of one iteration (the union above, the extra candidates refitted when the
+        nominal has parameters at bounds, and those the time budget allows).
+    refit_budget : float
+        Wall-time budget of the refits of one iteration in units of the nominal fit's wall time: beyond the
+        union of the top-k lists, further candidates (combined-rank order) are refitted while the measured
+        refit time per candidate says they fit in it. 0 disables the extra refits.
+    workers : int
+        Processes refitting candidates in parallel (refits are independent); 1 refits in this process.
+    nominal_starts : int
+        Starts of the nominal fit (the configured start, then the estimator's multistart draws).
+    suspect_starts : int
+        Starts of the nominal fit when the first one is suspect (did not converge, or parameters at bounds).
+    whiteness_veto : bool
+        Refuse a candidate whose refit does not lower the training residuals' Ljung–Box Q. Off by default:
+        residual whiteness is a reported diagnostic (discovery.md §5); a real effect under coloured noise or
+        another unmodelled effect can raise Q while it improves the held-out error.
+    null_refit : bool
+        Refit the nominal model from each passing candidate's optimum with the effect removed; a gain the
+        null refit also reaches is the nominal improving, not a discovery (discovery.md §5).
+    max_nominal_restarts : int
+        How often an iteration is restarted from a better nominal found by a null refit.
+    alpha : float
+        Family-wise level of the residual tests and of the likelihood-ratio test.
+    min_improvement : float
+        Relative drop of the validation free-run error (Σ MSE/σ² over outputs) an effect must give.
+    confusable_rho : float
+        |ρ| of projected candidate columns above which two candidates are confusable.
+    ambiguity_margin : float
+        Relative validation-error difference under which two confusable passing candidates are a tie.
+    decoy_margin : float
+        Relative validation-error margin by which a decoy must beat the best passing physical effect for that
+        effect to be refused as well (a decoy itself is never accepted).
+    ambiguity_max : float
+        Between ``ambiguity_margin`` and this relative difference, two confusable passing candidates are a tie
+        unless their validation errors differ significantly at level ``ambiguity_alpha`` (Diebold–Mariano test
+        with batch-means variance); above it they are never a tie.
+    ambiguity_alpha : float
+        Level of that test.
+    lags : int
+        Lags of the residual tests.
+    library : tuple of str or None
+        Effect names to consider (default: every effect that fits the model).
+    min_partial_r2 : float
+        Candidates explaining less of the projected residual force are not refitted.
+    weak_window : int
+        Shooting intervals averaged into one row of the weak-form regression (ŵ and the columns alike).
+    """
+
+    max_additions: int = 2
+    top_k: int = 3
+    max_refits: int = 8
+    refit_budget: float = 2.0
+    workers: int = 2
+    nominal_starts: int = 1
+    suspect_starts: int = 3
+    whiteness_veto: bool = False
+    null_refit: bool = True
+    max_nominal_restarts: int = 2
+    alpha: float = 0.01
+    min_improvement: float = 0.05
+    confusable_rho: float = 0.9
+    ambiguity_margin: float = 0.05
+    decoy_margin: float = 0.2
+    ambiguity_max: float = 0.25
+    ambiguity_alpha: float = 0.05
+    lags: int = 25
+    library: tuple[str, ...] | None = None
+    min_partial_r2: float = 0.0
+    weak_window: int = 5
+
+    def __post_init__(self) -> None:
+        for name in ("max_additions", "top_k", "max_refits", "lags", "weak_window", "workers", "nominal_starts",
+                     "suspect_starts"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise EstimationError(f"discovery.{name}: must be a positive integer, got {v!r}")
+        v = self.max_nominal_restarts
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise EstimationError(f"discovery.max_nominal_restarts: must be a non-negative integer, got {v!r}")
+        for name in ("alpha", "min_improvement", "confusable_rho", "ambiguity_margin", "decoy_margin",
+                     "ambiguity_max", "ambiguity_alpha", "min_partial_r2"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1:
+                raise EstimationError(f"discovery.{name}: must be a number in [0, 1), got {v!r}")
+        v = self.refit_budget
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1e6:
+            raise EstimationError(f"discovery.refit_budget: must be a non-negative number, got {v!r}")
+        for name in ("null_refit", "whiteness_veto"):
+            if not isinstance(getattr(self, name), bool):
+                raise EstimationError(f"discovery.{name}: must be true or false, got {getattr(self, name)!r}")
+        if self.library is not None:
+            if isinstance(self.library, str) or not all(isinstance(n, str) for n in self.library):
+                raise EstimationError(f"discovery.library: must be a list of effect names, got {self.library!r}")
+            object.__setattr__(self, "library", tuple(self.library))
+
+    @classmethod
+    def from_mapping(cls, spec: Mapping | None, where: str = "discovery") -> "DiscoveryOptions":
+        spec = dict(spec or {})
+        allowed = set(cls.__dataclass_fields__)
+        unknown = [k for k in spec if k not in allowed]
+        if unknown:
+            raise EstimationError(f"{where}.{unknown[0]}: unknown discovery option (allowed: {', '.join(sorted(allowed))})")
+        if "library" in spec and spec["library"] is not None:
+            spec["library"] = tuple(spec["library"])
+        try:
+            return cls(**spec)
+        except EstimationError as exc:
+            raise EstimationError(str(exc).replace("discovery.", f"{where}.", 1)) from None
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in
+                ((k, getattr(self, k)) for k in self.__dataclass_fields__)}

@@ -1,0 +1,172 @@
+"""Refits of augmented and null models, run in this process or in parallel worker processes.
+
+A refit (or null refit) is a full estimation plus the held-out evaluation and the residual tests of its
+training free run. Refits are independent of each other, so :class:`FitRunner` runs them in a
+``concurrent.futures`` process pool (``DiscoveryOptions.workers``, default 2). A refit that raises is a
+failed step with its reason (:attr:`FitOutcome.error`), never an exception of the loop; a pool that cannot
+be used (a model that does not pickle, a worker that died) falls back to refitting in this process.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import pickle
+import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..estimation import EstimationOptions, Experiment, estimate
+from ..params import ParameterSet
+from .evaluation import SplitEvaluation, evaluate_splits, run_residual_tests
+from .spec import ModelSpec
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class FitJob:
+    """One estimation to run: a structure, its start, the data and the options."""
+
+    label: str
+    spec: ModelSpec
+    start: ParameterSet
+    splits: Mapping[str, tuple[Experiment, ...]] = field(repr=False)
+    options: EstimationOptions = field(repr=False)
+    sigma: Mapping[str, float] = field(default_factory=dict)
+    lags: int = 25
+
+
+@dataclass(frozen=True, eq=False)
+class FitOutcome:
+    """What a :class:`FitJob` produced; ``error`` is set (and the rest None/empty) when it raised."""
+
+    label: str
+    result: Any = field(repr=False, default=None)
+    evaluation: SplitEvaluation | None = field(repr=False, default=None)
+    tests: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    error: str | None = None
+    wall_time: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and self.result is not None
+
+    @property
+    def usable(self) -> bool:
+        """Converged, with a finite training cost and finite training free runs."""
+        return (self.ok and bool(self.result.success) and math.isfinite(float(self.result.cost))
+                and self.evaluation is not None and self.evaluation.finite("train"))
+
+
+def run_fit_job(job: FitJob) -> FitOutcome:
+    """Estimate, evaluate every split and test the training residuals (module level: runs in workers)."""
+    t0 = time.perf_counter()
+    try:
+        model = job.spec.build()
+        res = estimate(model, job.splits["train"], job.start, job.options)
+        ev = evaluate_splits(model, res.parameters, job.splits, res, job.options)
+        tests = run_residual_tests(ev, "train", job.sigma, job.lags)
+        return FitOutcome(job.label, res, ev, tests, None, time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - a refit that raises is that step failing, with its reason
+        log.warning("%s failed: %s: %s", job.label, type(exc).__name__, exc)
+        return FitOutcome(job.label, error=f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - t0)
+
+
+class FitRunner:
+    """Runs fit jobs serially or on a lazily started process pool of ``workers`` processes."""
+
+    def __init__(self, workers: int = 1) -> None:
+        self.workers = int(workers)
+        self._pool: ProcessPoolExecutor | None = None
+        self._pool_failed = False
+        self.jobs_run = 0
+
+    def __enter__(self) -> "FitRunner":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def run(self, jobs: Sequence[FitJob]) -> list[FitOutcome]:
+        """Outcomes in the order of ``jobs``."""
+        jobs = list(jobs)
+        self.jobs_run += len(jobs)
+        if self.workers <= 1 or len(jobs) <= 1 or self._pool_failed:
+            return [run_fit_job(j) for j in jobs]
+        # Two solver processes on two cores: each one evaluates its shooting intervals on one thread.
+        jobs = [replace(j, options=replace(j.options, threads=1)) for j in jobs]
+        try:
+            pickle.dumps(jobs)
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            log.info("refits run in this process (the model does not pickle: %s)", exc)
+            self._pool_failed = True
+            return [run_fit_job(j) for j in jobs]
+        try:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
+            futures = [self._pool.submit(run_fit_job, j) for j in jobs]
+            return [f.result() for f in futures]
+        except (BrokenProcessPool, OSError, pickle.PicklingError) as exc:
+            log.warning("refit worker pool failed (%s); refitting in this process", exc)
+            self._pool_failed = True
+            self.close()
+            return [run_fit_job(j) for j in jobs]
+
+
+def _context():
+    """Fork where there is one (POSIX): workers inherit the loaded models and need no ``__main__`` guard in the
+    caller's script; spawn elsewhere."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+def start_parameters(aug_params: ParameterSet, fitted: ParameterSet, names: Sequence[str] = (),
+                     estimate_values: Sequence[float] = ()) -> ParameterSet:
+    """Start of a refit: the fitted values (and bounds, free flags) of every parameter ``aug_params`` shares
+    with ``fitted``, and the candidate parameters ``names`` at ``estimate_values`` (clipped to their bounds)."""
+    P = aug_params
+    for p in fitted:
+        if p.name in P:
+            P = P.updated(p.name, value=p.value, lower=p.lower, upper=p.upper, vary=p.vary, scale=p.scale)
+    for name, val in zip(names, estimate_values):
+        q = P[name]
+        v = float(np.clip(val, q.lower, q.upper)) if math.isfinite(val) else q.value
+        scale = abs(v) if v != 0 else q.typical
+        P = P.updated(name, value=v, vary=True, scale=scale)
+    return P
+
+
+def null_start(nominal_params: ParameterSet, refit_params: ParameterSet) -> ParameterSet:
+    """Start of a null refit: the nominal model at the candidate refit's optimum with the effect removed.
+
+    Every nominal parameter takes its value in the augmented refit (clipped to the nominal bounds); the
+    effect's own parameters do not exist in the nominal model, which is the effect at its neutral value.
+    """
+    P = nominal_params
+    for p in nominal_params:
+        if p.name in refit_params and p.vary:
+            v = float(np.clip(refit_params[p.name].value, p.lower, p.upper))
+            P = P.updated(p.name, value=v)
+    return P
+
+
+def peak_memory_mb() -> dict[str, float]:
+    """Peak resident memory of this process and of its (finished) worker processes, MiB (Linux ru_maxrss)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not on POSIX
+        return {}
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return {"process": own, "largest_worker": kids}
