@@ -91,13 +91,28 @@ def _str_list(v: Any, path: str) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Which model: a registry name or a user file, its term choices, extra terms and options."""
+    """Which model: a registry name or a user file, its term choices, extra terms and options.
+
+    ``add`` holds site-bound terms (``at: <site>``), ``effects`` role-based additions that need no
+    site (``role: velocity|position|storage|equation|input|output``, :mod:`trms_id.models.augment`),
+    ``candidates`` extra candidate effects for ``trms-id discover`` (:func:`trms_id.effects.effect_from_entry`).
+    """
 
     name: str | None = None
     file: Path | None = None
     terms: Mapping[str, Any] = field(default_factory=dict)
     add: tuple[Mapping[str, Any], ...] = ()
     options: Mapping[str, Any] = field(default_factory=dict)
+    effects: tuple[Mapping[str, Any], ...] = ()
+    candidates: tuple[Mapping[str, Any], ...] = ()
+
+    def to_spec(self):
+        """The :class:`~trms_id.models.registry.ModelSpec` that builds this model (loads a user file)."""
+        from .models.registry import ModelSpec, load_system_file
+
+        system = load_system_file(self.file) if self.file is not None else self.name
+        return ModelSpec(system, dict(self.terms), tuple(dict(a) for a in self.add), dict(self.options),
+                         tuple(dict(e) for e in self.effects))
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {}
@@ -111,6 +126,10 @@ class ModelConfig:
             d["add"] = [dict(a) for a in self.add]
         if self.options:
             d["options"] = dict(self.options)
+        if self.effects:
+            d["effects"] = [dict(e) for e in self.effects]
+        if self.candidates:
+            d["candidates"] = [dict(c) for c in self.candidates]
         return d
 
 
@@ -265,7 +284,7 @@ def _parse_model(v: Any, base: Path) -> ModelConfig:
     if isinstance(v, str):
         return ModelConfig(name=v)
     m = _mapping(v, "model")
-    _keys(m, ("name", "file", "terms", "add", "options"), "model")
+    _keys(m, ("name", "file", "terms", "add", "options", "effects", "candidates"), "model")
     if ("name" in m) == ("file" in m):
         raise ConfigError("model: give exactly one of 'name' (registry model) or 'file' (user model file)")
     file = None
@@ -278,13 +297,51 @@ def _parse_model(v: Any, base: Path) -> ModelConfig:
         raise ConfigError("model.add: expected a list of extra terms")
     for i, a in enumerate(add):
         _mapping(a, f"model.add[{i}]")
+    effects = _parse_effects(m.get("effects", []))
+    candidates = _parse_candidates(m.get("candidates", []))
     return ModelConfig(
         name=_str(m["name"], "model.name") if "name" in m else None,
         file=file,
         terms=dict(_mapping(m.get("terms"), "model.terms")),
         add=tuple(dict(a) for a in add),
         options=dict(_mapping(m.get("options"), "model.options")),
+        effects=effects,
+        candidates=candidates,
     )
+
+
+def _parse_effects(v: Any) -> tuple[dict, ...]:
+    """``model.effects``: role-based additions; kind, role and options are checked here, names at build."""
+    from .errors import ModelError
+    from .models.augment import parse_effect
+    from .models.terms import make_term
+
+    if not isinstance(v, list):
+        raise ConfigError("model.effects: expected a list of role-based effects "
+                          "({kind: family.kind, role: ..., state|input|output: ...})")
+    out = []
+    for i, e in enumerate(v):
+        where = f"model.effects[{i}]"
+        try:
+            _, family, spec = parse_effect(e, where)
+            make_term(family, spec, where)
+        except ModelError as exc:
+            raise ConfigError(str(exc)) from None
+        out.append(dict(e))
+    return tuple(out)
+
+
+def _parse_candidates(v: Any) -> tuple[dict, ...]:
+    """``model.candidates``: user candidate effects for discover (checked against the model later)."""
+    from .effects.library import effect_from_entry
+
+    if not isinstance(v, list):
+        raise ConfigError("model.candidates: expected a list of candidate effects")
+    out = []
+    for i, c in enumerate(v):
+        effect_from_entry(c, f"model.candidates[{i}]", error=ConfigError)
+        out.append(dict(c))
+    return tuple(out)
 
 
 def _parse_parameters(v: Any) -> dict[str, ParameterConfig]:

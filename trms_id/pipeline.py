@@ -30,7 +30,7 @@ SPLITS = ("train", "validation", "test")
 def model_from_config(mc: ModelConfig) -> Model:
     """Build the configured model (registry name or user file) with its terms and options."""
     system = load_system_file(mc.file) if mc.file is not None else mc.name
-    return build_model(system, terms=mc.terms, add=mc.add, options=mc.options)
+    return build_model(system, terms=mc.terms, add=mc.add, options=mc.options, effects=mc.effects)
 
 
 def apply_parameter_config(params: ParameterSet, overrides: Mapping[str, ParameterConfig],
