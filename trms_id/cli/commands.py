@@ -17,19 +17,81 @@ def _bound(v: float) -> str:
     return f"{v:g}" if math.isfinite(v) else ("inf" if v > 0 else "-inf")
 
 
+def _pairs(items, flag: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            from ..errors import ConfigError
+
+            raise ConfigError(f"{flag} {item!r}: expected {'SLOT=KIND' if flag == '--term' else 'KEY=VALUE'}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _term_choices(system, raw: dict[str, str]) -> dict:
+    """``--term SLOT=KIND`` → a terms mapping; an unknown slot or kind names the allowed values."""
+    from ..errors import ConfigError, ModelError
+    from ..models.terms import make_term
+
+    terms = {}
+    for slot, kind in raw.items():
+        if slot not in system.slots:
+            raise ConfigError(f"--term {slot}={kind}: model {system.name} has no slot {slot!r} "
+                              f"(slots: {', '.join(system.slots) or 'none'})")
+        spec = "off" if kind == "off" else kind
+        try:
+            make_term(system.slots[slot].family, spec, f"--term {slot}")
+        except ModelError as exc:
+            raise ConfigError(str(exc)) from None
+        terms[slot] = spec
+    return terms
+
+
+def _options(raw: dict[str, str]) -> dict:
+    import yaml
+
+    return {k: yaml.safe_load(v) for k, v in raw.items()}
+
+
 def cmd_models(args) -> int:
-    names = [args.name] if args.name else system_names()
-    described = [build_model(n).describe() for n in names]
+    from ..models.registry import get_system, load_model_source
+    from ..models.roles import roles
+
+    terms_raw = _pairs(getattr(args, "term", []) or [], "--term")
+    options = _options(_pairs(getattr(args, "option", []) or [], "--option"))
+    if (terms_raw or options) and not args.name:
+        from ..errors import ConfigError
+
+        raise ConfigError("--term/--option need a model: trms-id models NAME --term SLOT=KIND")
+    systems = [load_model_source(args.name)] if args.name else [get_system(n) for n in system_names()]
+    described = []
+    for system in systems:
+        terms = _term_choices(system, terms_raw)
+        model = build_model(system, terms=terms, options=options)
+        d = model.describe()
+        d["slots"] = {name: {"family": s.family, "default": s.default, "description": s.description}
+                      for name, s in system.slots.items()}
+        d["roles"] = roles(model).to_dict()
+        if terms:
+            default = set(build_model(system, options=options).parameters.names)
+            d["brought_by_terms"] = [p.name for p in model.parameters if p.name not in default]
+        described.append((d, roles(model)))
     if args.json:
-        _print(json.dumps(described, indent=2, ensure_ascii=False))
+        _print(json.dumps([d for d, _ in described], indent=2, ensure_ascii=False))
         return 0
-    for d in described:
+    for d, r in described:
         _print(f"{d['name']}: {d['description']}")
         for group in ("states", "algebraics", "inputs", "outputs"):
             sig = ", ".join(f"{s['name']} [{s['unit']}]" for s in d[group]) or "none"
             _print(f"  {group:<11} {sig}")
         if d["terms"]:
             _print("  terms       " + ", ".join(f"{k}={v}" for k, v in d["terms"].items()))
+        for line in r.summary().splitlines():
+            _print(f"  {line}")
+        if "brought_by_terms" in d:
+            _print("  brought by  " + (", ".join(d["brought_by_terms"]) or "no new parameters")
+                   + f"  ({', '.join(f'{k}={v}' for k, v in terms_raw.items())})")
         _print("  parameters")
         for p in d["parameters"]:
             flag = "" if p["vary"] else " (fixed)"

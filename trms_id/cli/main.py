@@ -20,8 +20,13 @@ def _parser() -> argparse.ArgumentParser:
                                 "(TRMS, MEMS gyroscopes, user models) with CasADi multiple shooting and IPOPT.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    m = sub.add_parser("models", help="list every model with its signals, parameters and term slots")
-    m.add_argument("name", nargs="?", help="show one model only")
+    m = sub.add_parser("models", help="list every model with its signals, parameters, term slots and roles")
+    m.add_argument("name", nargs="?", help="show one model only: a registry name or a user model file (FILE.py)")
+    m.add_argument("--term", action="append", default=[], metavar="SLOT=KIND",
+                   help="build with this term in a slot (repeatable; KIND may be 'off') and list the "
+                        "parameters the choice brings")
+    m.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a model option (repeatable; VALUE read as YAML, e.g. n_tanks=3)")
     m.add_argument("--json", action="store_true", help="machine-readable output")
 
     s = sub.add_parser("simulate", help="simulate a model from a simulation config and write a canonical dataset")
