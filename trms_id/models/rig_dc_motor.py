@@ -9,9 +9,11 @@ Outputs: the speed ω (tachometer), the angle θ with ``position: true``, the cu
 ``measure_current: true``. In SI units the torque and back-emf constants are equal (k_m in N·m/A =
 V·s/rad).
 
-Identifiability: from voltage to speed with the current unmeasured, i can be rescaled by any β
-(R, L → β·R, β·L; J, friction → /β) without changing ω, so R is fixed by default ("measured with an
-ohmmeter"); with ``measure_current: true`` it may be freed.
+Identifiability: from voltage to speed with the current unmeasured only three combinations are
+observable in the quasi-static model (k_m/(R·J), (k_m²/R + b)/J, F_c/J; with the current state the
+transfer function adds one coefficient and L one unknown), so R ("measured with an ohmmeter") and J
+("from the datasheet") are fixed by default and k_m, L, b, F_c are identified. With
+``measure_current: true`` the current fixes k_m and the scale, and J (or R) may be freed.
 
 Checks (tests): with the quasi-static current, the speed at constant voltage V settles at
 ω_ss = (k_m·V/R − F_c)/(k_m²/R + b) with the time constant τ = J/(k_m²/R + b).
@@ -57,7 +59,8 @@ class DCMotorRig(System):
                        source=_DEFAULT)
         k_m = b.parameter("k_m", 0.05, 1e-4, 10.0, unit="N·m/A", description="torque = back-emf constant",
                           source=_DEFAULT)
-        j = b.parameter("J", 1e-4, 1e-8, 1.0, unit="kg·m²", description="rotor + load inertia", source=_DEFAULT)
+        j = b.constant("J", 1e-4, unit="kg·m²", description="rotor + load inertia (fixed: only torque/J is "
+                       "observable from voltage and speed)", source=_DEFAULT)
         emf = v - k_m * omega
         if options["current"] == "state":
             i = b.state("i", "A", "armature current")
