@@ -20,8 +20,13 @@ def _parser() -> argparse.ArgumentParser:
                                 "(TRMS, MEMS gyroscopes, user models) with CasADi multiple shooting and IPOPT.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    m = sub.add_parser("models", help="list every model with its signals, parameters and term slots")
-    m.add_argument("name", nargs="?", help="show one model only")
+    m = sub.add_parser("models", help="list every model with its signals, parameters, term slots and roles")
+    m.add_argument("name", nargs="?", help="show one model only: a registry name or a user model file (FILE.py)")
+    m.add_argument("--term", action="append", default=[], metavar="SLOT=KIND",
+                   help="build with this term in a slot (repeatable; KIND may be 'off') and list the "
+                        "parameters the choice brings")
+    m.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a model option (repeatable; VALUE read as YAML, e.g. n_tanks=3)")
     m.add_argument("--json", action="store_true", help="machine-readable output")
 
     s = sub.add_parser("simulate", help="simulate a model from a simulation config and write a canonical dataset")
@@ -68,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--max-additions", type=int, default=2, help="at most this many accepted effects (default 2)")
     dc.add_argument("--top-k", type=int, default=3, help="candidates refitted per iteration (default 3)")
     dc.add_argument("--library", nargs="*", help="effect names to consider (default: all that fit the model)")
+    dc.add_argument("--workers", type=int, help="processes refitting candidates in parallel (default 2; 1 = none)")
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
                          "after every new acceptance (dropped when no longer significant)")
