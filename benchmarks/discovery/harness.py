@@ -42,6 +42,11 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 LEVEL = 0.95
 NAMED = ("found", "ambiguous")  # verdicts that name an effect (a false alarm on a null case)
+#: verdicts that name nothing and report no failure: the correct answers on a null case
+NULL_OK = ("nothing_missing", "unexplained", "no_candidates")
+#: options that set resources or the search space, not decision thresholds (the benchmark runs one
+#: discovery per worker process, so the loop's own refit workers are 1)
+RESOURCE_OPTIONS = ("library", "workers")
 #: Targets of issue 13 item 7, fixed here before any benchmark run.
 TARGETS = {"top1_at_s10": 0.90, "top1_at_s3": 0.70, "false_alarm_upper95": 0.05}
 #: Files whose content decides a case's outcome (presentation code — harness, run, regenerate — is excluded,
@@ -121,10 +126,11 @@ def git_version(root: Path = ROOT) -> dict:
 
 def default_thresholds() -> dict:
     """The loop's decision thresholds: every field of the default ``DiscoveryOptions`` except the library."""
-    from trms_id.analysis.discovery import DiscoveryOptions
+    from trms_id.discovery import DiscoveryOptions
 
     d = options_dict(DiscoveryOptions())
-    d.pop("library", None)
+    for resource in RESOURCE_OPTIONS:
+        d.pop(resource, None)
     return d
 
 
@@ -139,7 +145,7 @@ def options_dict(options: Any) -> dict:
 
 def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
                    ambiguous_ok: Sequence[str] = (), sigma: Mapping[str, float] | None = None) -> dict:
-    """The fields every record carries, read from a :class:`~trms_id.analysis.discovery.DiscoveryResult`.
+    """The fields every record carries, read from a :class:`~trms_id.discovery.DiscoveryResult`.
 
     This is the one place that reads the discovery result, so a change of the loop's API is absorbed here.
 
@@ -159,13 +165,12 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
     verdict = str(res.verdict)
     found = [str(f) for f in res.found]
     ambiguous = [str(a) for a in res.ambiguous]
-    iterations = getattr(res, "iterations", ()) or ()
-    cands = list(iterations[0].candidates) if iterations else []
+    cands = list(res.first_ranking)
     names = [c.effect.name for c in cands]
     top1 = res.top_candidate
     correct_set = set(correct_names)
     if case.is_null:
-        correct = verdict not in NAMED and verdict in ("nothing_missing", "no_candidates")
+        correct = verdict in NULL_OK
     elif ambiguous_ok:
         correct = verdict == "ambiguous" and set(ambiguous) == set(ambiguous_ok)
     else:
@@ -183,14 +188,14 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
         "correct_names": sorted(correct_set), "ambiguous_ok": sorted(ambiguous_ok),
         "wall_time_discover": float(getattr(res, "wall_time", float("nan"))),
     }
-    try:
-        rec["solver_success"] = bool(res.final_result.success and res.nominal_result.success)
-        rec["nominal_status"] = str(res.nominal_result.status)
-        rec["nominal_fit_time"] = float(res.nominal_result.wall_time_build + res.nominal_result.wall_time_solve
-                                        + getattr(res.nominal_result, "wall_time_init", 0.0)
-                                        + getattr(res.nominal_result, "wall_time_analysis", 0.0))
-    except AttributeError:
-        rec["solver_success"] = None
+    rec["solver_success"] = bool(res.final_result.success and res.nominal_result.success)
+    rec["nominal_status"] = str(res.nominal_result.status)
+    rec["nominal_fit_time"] = _finite(res.nominal_fit_time)
+    rec["speed_ratio"] = _finite(res.speed_ratio)
+    rec["peak_memory_mb"] = {k: _finite(v) for k, v in dict(res.peak_memory_mb).items()}
+    rec["at_bounds"] = [dict(b) for b in res.at_bounds]
+    rec["steps_failed"] = [f"{s.step}: {s.reason}" for s in res.steps if s.status == "failed"]
+    rec["rule_failures"] = list(res.rule_failures)
     for split in ("train", "validation", "test"):
         try:
             rec[f"{split}_score_before"] = _finite(res.before.score(split, sigma))

@@ -25,17 +25,17 @@ default library for the model (everything that applies), so nothing is chosen fo
 from __future__ import annotations
 
 import math
-import zlib
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, discover
+from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
 from trms_id.estimation import EstimationOptions, Experiment
 from trms_id.integrators import IntegratorOptions
 
 from . import simulators as S
+from .common import fix_all_but, size_to_strength, stream
 from .harness import Case, default_thresholds, outcome_fields
 
 TITLE = "Mismatch suite: independent simulators (NumPy/SciPy) with structure and parameters off the fitted models"
@@ -71,11 +71,6 @@ GYRO_PERIODS, GYRO_PER_PERIOD = 40, 20
 OMEGA_0 = 2 * math.pi * 1e4  # rad/s, the time unit of the gyro records (the fitted model's default frequency)
 
 
-def _rng(seed: int, *tags: str) -> np.random.Generator:
-    """An independent stream per (seed, purpose): e.g. ('rig',) for parameters, ('noise', kind, record)."""
-    return np.random.default_rng([int(seed)] + [zlib.crc32(t.encode()) for t in tags])
-
-
 def cases(seeds: int = 20, quick: bool = False) -> list[Case]:
     """Effect cases at s ∈ {3, 10} and null cases of each noise kind, ``seeds`` each, for both families.
 
@@ -97,8 +92,9 @@ def thresholds() -> dict:
 
 
 def discovery_options() -> DiscoveryOptions:
-    """The tool's defaults (library: every effect that applies to the model)."""
-    return DiscoveryOptions()
+    """The tool's defaults (library: every effect that applies to the model); one refit worker, because the
+    harness already runs one case per core."""
+    return DiscoveryOptions(workers=1)
 
 
 def run(case: Case) -> dict:
@@ -131,7 +127,7 @@ TWO_DOF_RECORDS = {"train": ("sines", "steps"), "validation": ("steps",), "test"
 
 def draw_rig(seed: int) -> S.TwoRotorRig:
     """The seed's rig: Rahideh-like rotors and beam with every identified quantity drawn off the defaults."""
-    rng = _rng(seed, "rig")
+    rng = stream(seed, "rig")
     lu = S.log_uniform
     main = S.Rotor(J=lu(rng, 1.272e-4, 1.25), B=lu(rng, 4.5e-5, 1.25), k_L=lu(rng, 8.7e-7, 1.25),
                    k_p=lu(rng, 1.62e-5, 1.25), k_n=1.08e-5)
@@ -143,7 +139,7 @@ def draw_rig(seed: int) -> S.TwoRotorRig:
 
 
 def _two_rotor_inputs(seed: int, t: np.ndarray) -> dict[str, list[np.ndarray]]:
-    rng = _rng(seed, "inputs-2dof")
+    rng = stream(seed, "inputs-2dof")
     out: dict[str, list[np.ndarray]] = {}
     for split, kinds in TWO_DOF_RECORDS.items():
         out[split] = []
@@ -163,7 +159,7 @@ def _with_effect(rig: S.TwoRotorRig, effect: str | None, theta: float, seed: int
     """The rig with the undeclared effect at amplitude θ (shape drawn per seed)."""
     if effect is None:
         return rig
-    rng = _rng(seed, "shape", effect)
+    rng = stream(seed, "shape", effect)
     if effect == "yaw_coulomb":
         return replace(rig, fc_h=theta, fs_ratio=rng.uniform(1.0, 1.5), omega_s=S.log_uniform(rng, 0.05, 2.0),
                        eps_h=S.log_uniform(rng, 0.008, 2.5))
@@ -179,17 +175,6 @@ def _with_effect(rig: S.TwoRotorRig, effect: str | None, theta: float, seed: int
 _THETA0_2DOF = {"yaw_coulomb": 2e-4, "cubic_cable": 2e-3, "yaw_input_delay": 0.03, "main_reaction_yaw": 2e-5}
 
 
-def size_effect(strength_of, theta: float, s: float, iterations: int = 8) -> float:
-    """θ with ``strength_of(θ)`` within 2 % of ``s``: secant steps on log θ from θ₀ (strength grows with θ)."""
-    si = strength_of(theta)
-    for _ in range(iterations):
-        if abs(si / s - 1) < 0.02:
-            break
-        theta *= (s / si) if si > 0 else 10.0
-        si = strength_of(theta)
-    return theta
-
-
 def two_rotor_case(case: Case):
     """(nominal spec, start parameters, splits, estimation options, truth) of one 2-DOF case."""
     t = np.arange(0.0, DURATION_2DOF + 1e-9, DT_2DOF)
@@ -203,8 +188,7 @@ def two_rotor_case(case: Case):
             y = _with_effect(rig, case.effect, th, case.seed).simulate(t, U["train"][0])
             return float(np.max(np.sqrt(np.mean((y - base) ** 2, axis=0))) / SIGMA_2DOF)
 
-        theta = size_effect(strength, _THETA0_2DOF[case.effect], case.strength)
-        s_real = strength(theta)
+        theta, s_real = size_to_strength(strength, _THETA0_2DOF[case.effect], case.strength)
     truth_rig = _with_effect(rig, case.effect, theta, case.seed)
     splits: dict[str, list[Experiment]] = {}
     for split, Us in U.items():
@@ -212,15 +196,12 @@ def two_rotor_case(case: Case):
         for i, Ui in enumerate(Us):
             y = truth_rig.simulate(t, Ui)
             noise = case.noise if case.is_null else "white"
-            rng = _rng(case.seed, "noise", case.family, str(case.effect), noise, split, str(i))
+            rng = stream(case.seed, "noise", case.family, str(case.effect), noise, split, str(i))
             Y = np.column_stack([S.add_noise(y[:, j], SIGMA_2DOF, noise, rng) for j in range(2)])
             splits[split].append(Experiment(f"{split}{i}", t, Ui, Y, TWO_DOF_OUTPUTS,
                                             {"alpha_v": float(Y[0, 0]), "alpha_h": float(Y[0, 1])},
                                             TWO_DOF_OUTPUTS))
-    P = TWO_DOF_NOMINAL.build().parameters
-    for p in P:
-        if p.vary and p.name not in TWO_DOF_FREE:
-            P = P.updated(p.name, vary=False)
+    P = fix_all_but(TWO_DOF_NOMINAL.build().parameters, TWO_DOF_FREE)
     est = EstimationOptions(shooting_interval=10, integrator=IntegratorOptions(method="rk4", substeps=2),
                             noise_sigma={o: SIGMA_2DOF for o in TWO_DOF_OUTPUTS}, max_iter=200, threads=1)
     truth = {"theta": theta, "strength_realised": s_real, **_rig_dict(truth_rig)}
@@ -245,7 +226,7 @@ GYRO_RECORDS = {"train": ("constant", "sine"), "validation": ("constant",), "tes
 
 
 def draw_gyro(seed: int) -> S.RateGyro:
-    rng = _rng(seed, "gyro")
+    rng = stream(seed, "gyro")
     wz = 1.0 + rng.uniform(-0.02, 0.02)  # drive frequency off the nominal 10 kHz
     return S.RateGyro(omega_x=wz * (1.0 + rng.uniform(-0.004, 0.004)), omega_z=wz, Q_x=rng.uniform(30.0, 80.0),
                       ratio=rng.uniform(1.7, 2.3), Z0=rng.uniform(0.8e-3, 1.2e-3), h2=rng.uniform(0.0, 0.01),
@@ -254,7 +235,7 @@ def draw_gyro(seed: int) -> S.RateGyro:
 
 def _gyro_rates(seed: int, tau: np.ndarray) -> dict[str, list[tuple[Any, Any]]]:
     """Per record: (Ω_y(τ) rad/s, Ω̇_y(τ) rad/s²) callables of model time τ."""
-    rng = _rng(seed, "inputs-gyro")
+    rng = stream(seed, "inputs-gyro")
     te = float(tau[-1])
     out: dict[str, list] = {}
     for split, kinds in GYRO_RECORDS.items():
@@ -295,8 +276,7 @@ def gyro_case(case: Case):
             y = _with_gyro_effect(g, case.effect, th).simulate(tau, r0, rd0)
             return float(np.sqrt(np.mean((y - base) ** 2)) / SIGMA_GYRO)
 
-        theta = size_effect(strength, _THETA0_GYRO[case.effect], case.strength)
-        s_real = strength(theta)
+        theta, s_real = size_to_strength(strength, _THETA0_GYRO[case.effect], case.strength)
     truth = _with_gyro_effect(g, case.effect, theta)
     splits: dict[str, list[Experiment]] = {}
     for split, recs in rates.items():
@@ -304,15 +284,13 @@ def gyro_case(case: Case):
         for i, (r, rd) in enumerate(recs):
             y = truth.simulate(tau, r, rd)
             noise = case.noise if case.is_null else "white"
-            rng = _rng(case.seed, "noise", case.family, str(case.effect), noise, split, str(i))
+            rng = stream(case.seed, "noise", case.family, str(case.effect), noise, split, str(i))
             yn = S.add_noise(y, SIGMA_GYRO, noise, rng)
             z = 0 * tau
             Ui = np.column_stack([z, r(tau), z, z, rd(tau), z])
             splits[split].append(Experiment(f"{split}{i}", tau, Ui, yn[:, None], ("theta_x",), {}, "none"))
-    P = GYRO_NOMINAL.build().parameters.with_values({"Q_x": 50.0, "Q_y": 50.0, "omega_zn": g.omega_z * OMEGA_0})
-    for p in P:
-        if p.vary and p.name not in GYRO_FREE:
-            P = P.updated(p.name, vary=False)
+    P = fix_all_but(GYRO_NOMINAL.build().parameters.with_values({"Q_x": 50.0, "Q_y": 50.0,
+                                                                  "omega_zn": g.omega_z * OMEGA_0}), GYRO_FREE)
     est = EstimationOptions(shooting_interval=10, integrator=IntegratorOptions(method="rk4", substeps=4),
                             noise_sigma={"theta_x": SIGMA_GYRO}, max_iter=200, threads=1)
     info = {"theta": theta, "strength_realised": s_real,

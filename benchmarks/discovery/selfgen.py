@@ -31,7 +31,7 @@ from trms_id.data.inputs import generate
 from trms_id.integrators import IntegratorOptions
 from trms_id.data.noise import corrupt
 from trms_id.simulation import simulate
-from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
+from trms_id.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
 
 from .harness import Case, default_thresholds, outcome_fields
 
@@ -214,7 +214,7 @@ def estimation_options() -> EstimationOptions:
 
 
 def discovery_options() -> DiscoveryOptions:
-    return DiscoveryOptions(library=LIBRARY, max_additions=2, top_k=3)
+    return DiscoveryOptions(library=LIBRARY, max_additions=2, top_k=3, workers=1)
 
 
 def oracle_refit(sc: Scenario) -> dict:
@@ -229,7 +229,7 @@ def oracle_refit(sc: Scenario) -> dict:
 def run_case(sc: Scenario, *, return_result: bool = False):
     """Discovery on one scenario plus the oracle; a JSON-safe record of the outcome (and the DiscoveryResult if
     ``return_result``)."""
-    from trms_id.analysis.discovery import discover
+    from trms_id.discovery import discover
 
     t0 = time.perf_counter()
     res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), discovery_options())
@@ -246,8 +246,8 @@ def run_case(sc: Scenario, *, return_result: bool = False):
            "rank_true": None, "test_score_before": before, "test_score_after": after,
            "test_mse_before": res.before.mse("test").get("alpha_h"), "test_mse_after": res.after.mse("test").get("alpha_h"),
            "wall_time": wall, "solver_success": bool(res.final_result.success and res.nominal_result.success)}
-    if res.iterations and res.iterations[0].candidates and sc.effect:
-        names = [c.effect.name for c in res.iterations[0].candidates]
+    if res.first_ranking and sc.effect:
+        names = [c.effect.name for c in res.first_ranking]
         rec["rank_true"] = names.index(sc.effect) + 1 if sc.effect in names else None
     if ora is not None:
         rec["test_mse_oracle"] = ora["mse"]["test"].get("alpha_h")
@@ -276,7 +276,7 @@ def _oracle_fields(before: float, after: float, oracle: float, mse_after: Mappin
 
 def _discovery_fields(res, effect: str | None, correct_names: Sequence[str], sigma: Mapping[str, float]) -> dict:
     """Outcome fields shared by the 2-DOF and gyro records."""
-    cands = res.iterations[0].candidates if res.iterations else ()
+    cands = res.first_ranking
     names = [c.effect.name for c in cands]
     return {"verdict": res.verdict, "found": list(res.found), "ambiguous": list(res.ambiguous),
             "separating": res.separating, "top1": res.top_candidate,
@@ -414,10 +414,10 @@ def two_dof_estimation() -> EstimationOptions:
 def _timed_discovery(nominal, P, splits, est: EstimationOptions, library, effect: str | None, control: str | None,
                      strength: float, seed: int, theta: float, correct_names) -> tuple[Any, dict]:
     """One discovery run (one added effect at most, top 3 refitted) and the start of its benchmark record."""
-    from trms_id.analysis.discovery import discover
+    from trms_id.discovery import discover
 
     t0 = time.perf_counter()
-    res = discover(nominal, P, splits, est, DiscoveryOptions(library=library, max_additions=1, top_k=3))
+    res = discover(nominal, P, splits, est, DiscoveryOptions(library=library, max_additions=1, top_k=3, workers=1))
     wall = time.perf_counter() - t0
     rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
            "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,

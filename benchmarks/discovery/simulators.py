@@ -327,8 +327,7 @@ class Carriage:
     """A carriage on a spring: m·v̇ = g_u·u_d − c·v − k·x − k3·x³ − F_c(v) + bias. States [x, v]; output x + offset.
 
     Effects (zero by default): ``fc`` Coulomb friction ``fc·tanh(v/eps)``; ``k3`` hardening stiffness;
-    ``tau`` input delay (s); ``u_max`` input saturation (``u_max·tanh(u/u_max)``-free: a hard clip at ±u_max);
-    ``dead`` input dead-zone of half-width ``dead`` (V); ``offset`` and ``drift`` (m, m/s) on the output.
+    ``tau`` input delay (s); ``u_max`` input saturation (a hard clip at ±u_max); ``dead`` input dead-zone of half-width ``dead`` (V); ``offset`` and ``drift`` (m, m/s) on the output.
     """
 
     m: float = 2.0  # kg
@@ -371,9 +370,9 @@ class TwoTanks:
     """Two tanks in cascade with Torricelli outflow: A·ḣ₁ = g_p·u_d − a₁·√(2g·h₁), A·ḣ₂ = a₁·√(2g·h₁) − a₂·√(2g·h₂).
 
     Pump flow g_p·u (m³/s per V); levels h (m) ≥ 0 (the square root is of max(h, 0)); output h₂ (+ offset).
-    Effects (zero by default): ``tau`` pump delay (s); ``h_max`` overflow of tank 1 above ``h_max`` (a weir
-    that spills ``c_over·(h₁ − h_max)`` m³/s·m⁻¹ out of the system); ``u_max`` pump saturation (V);
-    ``offset`` (m) on the level sensor.
+    Effects (zero by default): ``tau`` pump delay (s); ``h_max`` overflow of tank ``over_tank`` (1 or 2) above
+    ``h_max`` (a weir that spills ``c_over·(h − h_max)`` m³/s out of the system per m above it); ``u_max`` pump
+    saturation (V); ``offset`` (m) on the level sensor.
     """
 
     area: float = 0.015  # m²
@@ -385,22 +384,30 @@ class TwoTanks:
     c_over: float = 0.0
     u_max: float = 0.0
     offset: float = 0.0
+    over_tank: int = 1
     h0: tuple[float, float] = (0.1, 0.1)
 
     def simulate(self, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The measured lower level (m, plus the sensor offset) on ``t`` for pump commands ``u`` (V)."""
+        return self.levels(t, u)[:, 1] + self.offset
+
+    def levels(self, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(N, 2) true levels h₁, h₂ (m)."""
         A, a1, a2, gp, hmax, cov, umax = self.area, self.a1, self.a2, self.g_p, self.h_max, self.c_over, self.u_max
+        k_over = self.over_tank - 1
 
         def rhs(_t: float, x: np.ndarray, uu: np.ndarray) -> np.ndarray:
             h1, h2 = max(x[0], 0.0), max(x[1], 0.0)
             q_in = gp * (min(uu[0], umax) if umax else uu[0])
             q1 = a1 * math.sqrt(2 * G * h1)
             q2 = a2 * math.sqrt(2 * G * h2)
-            spill = cov * max(h1 - hmax, 0.0) if hmax else 0.0
-            return np.array([(q_in - q1 - spill) / A, (q1 - q2) / A])
+            spill = cov * max((h1, h2)[k_over] - hmax, 0.0) if hmax else 0.0
+            d = np.array([(q_in - q1) / A, (q1 - q2) / A])
+            d[k_over] -= spill / A
+            return d
 
-        X = integrate_held(rhs, np.array(self.h0, dtype=float), t, np.asarray(u).reshape(-1, 1),
-                           {0: self.tau} if self.tau else None, atol=np.array([1e-10, 1e-10]))
-        return X[:, 1] + self.offset
+        return integrate_held(rhs, np.array(self.h0, dtype=float), t, np.asarray(u).reshape(-1, 1),
+                              {0: self.tau} if self.tau else None, atol=np.array([1e-10, 1e-10]))
 
 
 def with_values(obj, **values):
