@@ -41,8 +41,13 @@ def test_injected_effect_found_top1_and_close_to_oracle(effect):
 @pytest.mark.slow
 @pytest.mark.parametrize("control", CONTROLS)
 def test_negative_control_accepts_nothing(control):
+    """No control names an effect. White noise and a perturbed declared parameter leave white residuals
+    (nothing_missing); quantised and AR(1) noise leave residual structure that no library effect passes
+    (unexplained) — either way nothing is found and nothing is ambiguous (a false alarm, discovery.md §5)."""
     rec = run_case(make_scenario(None, seed=0, control=control))
-    assert rec["found"] == [] and rec["verdict"] == "nothing_missing", rec
+    assert rec["found"] == [] and rec["ambiguous"] == [], rec
+    expected = ("nothing_missing", "unexplained") if control in ("quantisation", "ar1") else ("nothing_missing",)
+    assert rec["verdict"] in expected, rec
 
 
 @pytest.mark.slow
@@ -247,3 +252,182 @@ def test_heldout_difference_test_separates_real_from_chance_differences():
     assert heldout_difference_p(refit(white_a + drift * half), refit(white_a + drift * ~half), {"a": 1.0}) > 0.05
     # ... but one that is worse everywhere by the same slow error is significantly worse
     assert heldout_difference_p(refit(white_a), refit(white_a + drift + 0.5), {"a": 1.0}) < 0.01
+
+
+# --- issue 13: one held-out evaluation, verdicts, failures that are results, first-order force -----------------
+
+def _yaw_case(**over):
+    """The T2 yaw scenario of the benchmark (fast: one nominal fit) with discovery options ``over``."""
+    from dataclasses import replace
+
+    sc = make_scenario("T2", 10.0, seed=0)
+    return sc, replace(discovery_options(), **over)
+
+
+def test_discover_before_numbers_equal_fit_numbers(tmp_path):
+    """discover's "before" errors are trms-id fit's for the same config (held-out initial states fitted the same
+    way, by pipeline.evaluate): validation and training MSE agree to round-off."""
+    from pathlib import Path
+
+    from trms_id.cli.discover import run_discover
+    from trms_id.discovery import DiscoveryOptions
+    from trms_id.pipeline import run_fit
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    fit = run_fit(cfg, out=tmp_path / "fit")
+    _, res = run_discover(cfg, tmp_path / "disc", options=DiscoveryOptions(library=(), workers=1))
+    assert res.nominal_routes[0].used and len(res.nominal_routes) == 1  # the nominal is fit's own fit
+    for split in ("train", "validation"):
+        for name, rec in fit.evaluation[split].items():
+            got = res.before.records[split][name]["metrics"]["alpha_h"]["mse"]
+            assert got == pytest.approx(rec["metrics"]["alpha_h"]["mse"], rel=1e-9), (split, name)
+    held = next(iter(fit.evaluation["validation"].values()))
+    assert held["x0_source"] == "estimated"  # the case where the old discover started from the first sample
+    # library empty: "no candidates" when the residual tests detect structure, else "nothing missing"
+    expected = "no_candidates" if res.iterations[0].detection.detected else "nothing_missing"
+    assert res.verdict == expected
+    on_disk = json.loads((tmp_path / "disc" / "discovery.json").read_text())
+    assert on_disk["verdict"] == expected and on_disk["exit_code"] == 0
+    assert expected.replace("_", " ") in on_disk["headline"]
+
+
+def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
+    """A nominal fit stopped at the iteration limit (continuation and multistart too) reads nominal_failed, exit 1,
+    with the skipped steps listed — never found or nothing_missing."""
+    from dataclasses import replace
+
+    from trms_id.discovery import discover
+    from trms_id.reporting.discovery_report import write_discovery
+
+    sc, opt = _yaw_case(workers=1)
+    est = replace(estimation_options(), max_iter=1)
+    res = discover(sc.spec, sc.parameters, sc.splits, est, opt)
+    assert res.verdict == "nominal_failed" and res.exit_code == 1 and res.found == ()
+    routes = [r.route for r in res.nominal_routes]
+    assert routes[0].startswith("configured start") and any("continuation" in r for r in routes)
+    assert any("multistart" in r for r in routes) and not any(r.success for r in res.nominal_routes)
+    assert {s.step for s in res.steps if s.status == "skipped"} >= {"residual force", "refits"}
+    d = write_discovery(tmp_path, res, plots=False)
+    report = (tmp_path / "report.md").read_text()
+    assert d["verdict"] == "nominal_failed" and "nominal fit failed" in report.split("\n")[2]
+    assert "found" not in d["headline"] and "nothing missing" not in report
+
+
+def test_no_applicable_candidate_is_not_nothing_missing():
+    from trms_id.discovery import discover
+
+    sc, opt = _yaw_case(library=(), workers=1)
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt)
+    assert res.iterations[0].detection.detected
+    assert res.verdict == "no_candidates" and res.exit_code == 0 and "no candidates" in res.headline
+
+
+def test_numerical_failures_are_steps_not_tracebacks(monkeypatch):
+    """An SVD that does not converge in the residual-force step and refits that raise: the run completes, the
+    failed steps are recorded with their reasons, the ranking falls back on the output-space score, and a run
+    in which every refit failed reads ``failed``."""
+    import trms_id.analysis.force as force
+    import trms_id.discovery.refit as refit
+    from trms_id.discovery import discover
+
+    def bad_svd(*a, **k):
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+    monkeypatch.setattr(force, "_tikhonov", bad_svd)
+    real = refit.estimate
+
+    def failing_estimate(model, *a, **k):
+        if "k3_cable" in model.parameters.names or len(model.parameters) > len(NOMINAL.build().parameters):
+            raise RuntimeError("refit diverged (injected)")
+        return real(model, *a, **k)
+
+    monkeypatch.setattr(refit, "estimate", failing_estimate)
+    sc, opt = _yaw_case(workers=1, max_additions=1)
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt)
+    failed = {s.step: s.reason for s in res.steps if s.status == "failed"}
+    assert "SVD did not converge" in failed["residual force"]
+    it = res.iterations[0]
+    assert it.force is None and it.candidates and all(c.ranked_by == "output score" for c in it.candidates)
+    assert it.refits and all(r.error and "injected" in r.error for r in it.refits)
+    assert res.verdict == "failed" and res.exit_code == 1 and res.found == ()
+
+
+def test_force_success_is_computed():
+    """χ²/sample near 1 at the nominal truth: success; initial states far off: the disturbance cannot reproduce the
+    outputs, success False with the reason; a non-finite nominal: ForceError, not a LinAlgError."""
+    from trms_id.analysis.force import ForceError, extract_force
+
+    sc = make_scenario(None, seed=0, control="white")
+    m = NOMINAL.build()
+    pv = sc.parameters.values
+    exps = sc.splits["train"][:1]
+    x0 = [np.array([exps[0].x0.get(s, 0.0) for s in m.state_names])]
+    ok = extract_force(m, pv, exps, x0, {"alpha_h": 1e-3}, interval=10)
+    assert ok.success and ok.failure == "" and 0.5 < ok.chi2_per_sample < 2.0
+    # the noise level stated 100× too small (the rotor-arm case of issue 13: χ²/sample = 1.8e6 read success):
+    # an interval-constant force cannot fit white noise, so the discrepancy target is out of reach
+    bad = extract_force(m, pv, exps, x0, {"alpha_h": 1e-5}, interval=10)
+    assert not bad.success and "χ²/sample" in bad.failure and bad.chi2_per_sample > 2.0
+    assert bad.to_dict()["success"] is False
+    with pytest.raises(ForceError, match="not finite"):  # a diverged nominal state: caught before any SVD
+        extract_force(m, pv, exps, [np.full(m.nx, np.nan)], {"alpha_h": 1e-3}, interval=10)
+
+
+def test_residual_force_on_a_first_order_state():
+    """A two-tank process (levels are first-order storages, no rate state): ŵ enters the measured level's own
+    balance equation and recovers an injected constant inflow bias on it."""
+    from trms_id.analysis.force import extract_force
+    from trms_id.data.synthetic import make_synthetic
+    from trms_id.estimation import Experiment
+    from trms_id.models.registry import build_model
+
+    nominal = build_model("rig.tanks")
+    entry = {"kind": "forcing.bias", "bound": 100.0, "scale": 0.1, "role": "storage", "state": "h2"}
+    truth = build_model("rig.tanks", effects=[entry])
+    bias = 2e-4  # m/s
+    ds = make_synthetic(truth, inputs={"u": {"type": "square", "amplitude": 1.5, "offset": 5.0, "frequency": 0.01}},
+                        true_params={"bias_h2": bias}, x0={"h1": 0.2, "h2": 0.2},
+                        noise={"h2": {"sigma": 1e-4}}, seed=1, duration=200.0, dt=0.5)
+    e = Experiment("tanks", ds.t, ds.columns(("u",)), ds.columns(("h2",)), ("h2",), {"h1": 0.2, "h2": 0.2}, ())
+    f = extract_force(nominal, nominal.parameters.values, [e], [np.array([0.2, 0.2])], {"h2": 1e-4}, interval=10)
+    assert f.dofs == (("h2", 1, 1),)  # the level's own equation (first order), not a rate state
+    w = f.fits[0].w[:, 0]
+    assert f.success and abs(np.mean(w[5:]) - bias) < 0.2 * bias, (np.mean(w), bias)
+
+
+def test_null_refit_exposes_an_escape_from_a_bad_nominal():
+    """A nominal stopped before it moved (0 iterations, 3× off) against a refit that runs to convergence: the decoy bias D1h
+    "improves" training and validation, but the nominal restarted from the decoy's optimum without the decoy
+    (the null refit) reaches the same — the nominal improved, which is never a discovery."""
+    from dataclasses import replace
+
+    from trms_id.discovery import DiscoveryOptions
+    from trms_id.discovery.acceptance import Baseline
+    from trms_id.discovery.loop import _null_refits, _refit
+    from trms_id.discovery.ranking import Candidate
+    from trms_id.discovery.refit import FitJob, FitRunner, run_fit_job
+
+    sc = make_scenario(None, seed=0, control="white")
+    est = estimation_options()
+    sig = {"alpha_h": 1e-3}
+    far = sc.parameters
+    for p in sc.parameters.free():
+        far = far.updated(p.name, value=float(np.clip(3.0 * p.value, p.lower, p.upper)))
+    stopped = run_fit_job(FitJob("nominal", NOMINAL, far, {k: tuple(v) for k, v in sc.splits.items()},
+                                 replace(est, max_iter=0), sig))
+    assert stopped.result is not None and not stopped.result.success
+    base = Baseline(NOMINAL, NOMINAL.build(), stopped.result, stopped.evaluation, stopped.tests, "nominal fit", sig)
+    from trms_id.effects import TRMS_EFFECTS
+
+    eff = TRMS_EFFECTS["D1h"]
+    new = [p.name for p in NOMINAL.with_added(eff.spec()).build().parameters if p.name not in sc.parameters.names]
+    cand = Candidate(eff, {}, tuple(new), (0.0,), 0.1, 1.0, 0.01, True, np.zeros(0))
+    opt = DiscoveryOptions(workers=1)
+    splits = {k: tuple(v) for k, v in sc.splits.items()}
+    with FitRunner(1) as runner:
+        (r,) = _refit([cand], base, splits, est, sig, opt, runner, 1)
+        assert r.val_after < r.val_before  # the converged refit is better than the stopped nominal ...
+        forced = replace(r, accepted=True, passed_rules=True, reasons=())  # ... suppose it passed every rule
+        (r2,), better = _null_refits([forced], base, splits, est, sig, opt, runner, 6.63)
+    assert better is not None and r2.null is not None and r2.null.improved_nominal
+    assert not r2.accepted and any("the nominal improved" in x for x in r2.reasons), r2.reasons

@@ -96,6 +96,23 @@ def force_equations(model: Model, outputs: Sequence[str]) -> list[tuple[str, int
     return out
 
 
+def _role_force_equations(model: Model, outputs: Sequence[str]) -> list[tuple[str, int, int]]:
+    """(output, measured state, disturbed equation) from the model's roles (:func:`trms_id.models.roles.roles`:
+    declared roles first, derived ones otherwise), restricted to the measured ``outputs``; the equations
+    derived here (:func:`force_equations`) where the roles cannot be derived."""
+    from ..errors import ModelError
+    from ..models.roles import roles
+
+    try:
+        eqs = roles(model).force_equations
+    except (ModelError, RuntimeError, NotImplementedError) as exc:
+        log.info("roles of %s: %s; force equations derived from the outputs", model.name, exc)
+        return force_equations(model, outputs)
+    names = model.state_names
+    out = [(f.output, names.index(f.measured_state), f.index) for f in eqs if f.output in outputs]
+    return out
+
+
 def _is_rate_of(model: Model, i: int, d: int) -> bool:
     """dx_i/dt = c·x_d with a constant c ≠ 0 (c = 1, or the time scale T of a time-scaled model)."""
     if ca.is_equal(model.ode[i], model.x[d]):
@@ -229,7 +246,7 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
     t_start = time.perf_counter()
     integrator = integrator or IntegratorOptions()
     outputs = experiments[0].outputs
-    dofs = force_equations(model, outputs)
+    dofs = _role_force_equations(model, outputs)
     if not dofs:
         raise ForceError(f"residual force: no measured output of {model.name} is a state "
                          f"(outputs {', '.join(outputs)})")

@@ -37,18 +37,21 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     est = estimation_options(cfg)
     system = load_system_file(cfg.model.file) if cfg.model.file is not None else cfg.model.name
     spec = ModelSpec(system, dict(cfg.model.terms or {}), tuple(dict(a) for a in (cfg.model.add or ())),
-                     dict(cfg.model.options or {}), str(cfg.model.file) if cfg.model.file is not None else None)
+                     dict(cfg.model.options or {}), tuple(dict(e) for e in (cfg.model.effects or ())),
+                     str(cfg.model.file) if cfg.model.file is not None else None)
     folder = create_run_folder(out or (cfg.report.folder and Path(str(cfg.report.folder) + "-discover"))
                                or Path.cwd() / "runs" / f"{cfg.name}-discover")
     write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
     write_status(folder, "running")
     try:
         res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions(),
-                       initial_additions=initial_additions)
+                       initial_additions=initial_additions, candidates=tuple(cfg.model.candidates or ()))
         augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
             if res.final_result is not None else resolved_config(cfg, model, params)
         augmented["name"] = f"{cfg.name}-augmented"
         augmented["model"]["add"] = [dict(a) for a in res.final_spec.add]
+        if res.final_spec.effects:
+            augmented["model"]["effects"] = [dict(e) for e in res.final_spec.effects]
         augmented["description"] = (f"{cfg.name} with the effects accepted by trms-id discover: "
                                     f"{', '.join(res.found) or 'none'}")
         write_discovery(folder, res, augmented_config=augmented, title=f"Discovery — {cfg.name}",

@@ -19,7 +19,7 @@ from scipy import stats
 
 from ..analysis.force import extract_force
 from ..analysis.residuals import combine
-from ..effects import EffectLibrary, default_library
+from ..effects import EffectLibrary, library_for, signal_scales
 from ..errors import EstimationError, ModelError, TrmsIdError
 from ..estimation import EstimationOptions, Experiment
 from ..params import ParameterSet
@@ -102,7 +102,8 @@ def _baseline(spec: ModelSpec, oc: FitOutcome, source: str, sigma) -> Baseline:
 def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[str, Sequence[Experiment]],
              estimation: EstimationOptions | None = None, options: DiscoveryOptions | None = None,
              library: EffectLibrary | None = None,
-             initial_additions: Sequence[str | tuple[str, Mapping[str, Any]]] = ()) -> DiscoveryResult:
+             initial_additions: Sequence[str | tuple[str, Mapping[str, Any]]] = (),
+             candidates: Sequence[Mapping[str, Any]] = ()) -> DiscoveryResult:
     """Run the discovery loop.
 
     Parameters
@@ -117,7 +118,12 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
         Options of every fit; ``noise_sigma`` (if given for all outputs) is the noise level.
     options : DiscoveryOptions
     library : EffectLibrary, optional
-        Default: :func:`trms_id.effects.default_library` (restricted by ``options.library``).
+        Default: :func:`trms_id.effects.library_for` the nominal model — the TRMS/gyro effects where the model
+        has their sites, the generic role effects on its velocities, positions, storages, inputs and outputs
+        (grids sized from the training data), the model file's ``CANDIDATES`` and ``candidates`` — restricted
+        by ``options.library``.
+    candidates : sequence of mappings
+        User candidate effects (config ``model.candidates``), added to the default library.
     initial_additions : sequence of effect names or (name, shape options) pairs
         Effects added by an earlier discovery run (looked up in the unrestricted ``library``): they are
         part of the starting model, and like every addition of this run they are re-tested after each new
@@ -132,10 +138,23 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     t_start = time.perf_counter()
     estimation = estimation or EstimationOptions()
     options = options or DiscoveryOptions()
-    library = library or default_library()
+    for s in ("train", "validation"):
+        if not splits.get(s):
+            raise EstimationError(f"data.{s}: discovery needs at least one {s} experiment (selection is on "
+                                  "validation, never on the training data)")
+    bare = spec.build()
+    if library is None:
+        e0 = splits["train"][0]
+        try:
+            scales = signal_scales(bare, e0.t, u=e0.u, y=e0.y, outputs=e0.outputs)
+            library = library_for(bare, spec, candidates, scales=scales)
+        except ModelError as exc:
+            raise EstimationError(f"model.candidates: {exc}") from None
+    elif candidates:
+        raise EstimationError("discover: give either a library or user candidates, not both")
     full_library = library
     active: list[Addition] = []
-    base_names = set(spec.build().parameters.names) if initial_additions else set()
+    base_names = set(bare.parameters.names) if initial_additions else set()
     for item in initial_additions:
         name, shape = (item, {}) if isinstance(item, str) else (item[0], dict(item[1]))
         try:
@@ -151,10 +170,6 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
             library = library.subset(options.library)
         except KeyError as exc:
             raise EstimationError(f"discovery.library: {exc.args[0]}") from None
-    for s in ("train", "validation"):
-        if not splits.get(s):
-            raise EstimationError(f"data.{s}: discovery needs at least one {s} experiment (selection is on "
-                                  "validation, never on the training data)")
     splits = {s: tuple(splits.get(s, ())) for s in SPLITS}
     model0 = spec.build()
     params0 = parameters if parameters is not None else model0.parameters
@@ -240,9 +255,10 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             x0s = [np.array([f.x0.get(s, 0.0) for s in base.model.state_names]) for f in base.result.experiments]
             force = extract_force(base.model, base.result.parameters.values, splits["train"], x0s, sigma,
                                   interval=est.shooting_interval, integrator=est.integrator)
-            if not force.success:
-                steps.append(StepRecord("residual force", "failed", force.failure, it, time.perf_counter() - t0))
-                force = force if force.usable else None
+            if not force.success:  # ŵ does not explain the outputs: it is not the missing force
+                steps.append(StepRecord("residual force", "failed", force.failure + "; candidates ranked by the "
+                                        "output-space score only", it, time.perf_counter() - t0))
+                force = None
         except _NUMERICAL as exc:
             steps.append(StepRecord("residual force", "failed", f"{type(exc).__name__}: {exc}; candidates ranked "
                                     "by the output-space score only", it, time.perf_counter() - t0))
