@@ -12,8 +12,8 @@ Families (``FAMILIES``):
   areas, outlets and pump gain drawn per seed. Undeclared effects: overflow of the measured (lower) vessel above
   a level (``overflow@lower``), pump saturation (``saturation@pump``), a level-sensor offset (``offset@level``).
 
-The library is the one the tool gives any model, ``trms_id.effects.library_for(model, spec)`` (generic role
-effects; no TRMS/gyro names apply), and discovery runs with the tool's default options. Cases of one seed share
+The library is the one the tool gives any model by default (``trms_id.effects.library_for``: generic role effects;
+no TRMS/gyro names apply), and discovery runs with the tool's default options. Cases of one seed share
 the truth's parameters and inputs; strengths, noise kinds and counting as in the mismatch suite.
 """
 
@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 
 from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
-from trms_id.effects import library_for
 from trms_id.estimation import EstimationOptions, Experiment
 from trms_id.integrators import IntegratorOptions
 from trms_id.models.registry import load_system_file
@@ -98,12 +97,10 @@ def run(case: Case) -> dict:
         spec, P, splits, est, truth = vessels_case(case)
     else:
         raise ValueError(f"generic: unknown family {case.family!r} (families: {', '.join(FAMILIES)})")
-    library = library_for(spec.build(), spec)
-    res = discover(spec, P, splits, est, discovery_options(), library=library)
+    res = discover(spec, P, splits, est, discovery_options())
     names = EFFECTS[case.family].get(case.effect, ()) if case.effect else ()
     rec = outcome_fields(res, case, names)
     rec["truth"] = truth
-    rec["library"] = list(library.names())
     return rec
 
 

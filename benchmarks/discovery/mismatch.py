@@ -6,9 +6,10 @@ Families (``FAMILIES``):
   power interface V = U − c₃U³, thrust with a linear inflow term, parameters drawn off the defaults per seed);
   fitted ``trms.newton`` without gyroscopic torque and rotor couplings, viscous friction, the default DC-motor
   chain and quadratic thrust, with the rotor inertias, load coefficients, thrust coefficients, friction and
-  cable stiffness free (started at the model defaults). Undeclared effects: yaw Coulomb–Stribeck friction (T1h),
-  cubic cable (T2), a transport delay of the yaw input (T5h, the library's thrust-lag form), the main rotor's
-  reaction torque on yaw (T4i or T4; the truth mixes spin-up and drag reaction).
+  cable stiffness free (started at the model defaults). Undeclared effects: yaw Coulomb–Stribeck friction (T1h
+  or the role effect stribeck@omega_h), cubic cable (T2), a transport delay of the yaw input (T5h, the thrust-lag
+  form, or the role effect delay@u_h), the main rotor's reaction torque on yaw (T4i or T4; the truth mixes
+  spin-up and drag reaction).
 * ``gyro`` — truth :class:`~benchmarks.discovery.simulators.RateGyro` (small-angle sense axis, drive with a small
   second harmonic, frequency split, Q, inertia ratio and drive amplitude drawn per seed); fitted
   ``gyro.nonlinear`` with an ideal drive at the (measured) drive frequency, ω_x, Q_x and J_zz free.
@@ -19,7 +20,8 @@ Every case of one seed shares the rig, its parameters and its inputs (effect cas
 inputs are drawn per seed (random steps and sines). Strength s = max over outputs of RMS(y_with − y_without)/σ on
 the first training record (clean), set by scaling the effect's amplitude (secant steps). Null cases carry white,
 coloured (0.5σ white + AR(1) φ = 0.995) or drift noise. Discovery runs with the tool's default options and its
-default library for the model (everything that applies), so nothing is chosen for this benchmark.
+default library for the model (``library_for``: everything that applies, site effects and role effects), so
+nothing is chosen for this benchmark.
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ FAMILIES = {
 }
 #: effect label -> library effects that count as the injected effect
 EFFECTS = {
-    "2dof": {"yaw_coulomb": ("T1h",), "cubic_cable": ("T2",), "yaw_input_delay": ("T5h",),
+    "2dof": {"yaw_coulomb": ("T1h", "stribeck@omega_h"), "cubic_cable": ("T2",),
+             "yaw_input_delay": ("T5h", "delay@u_h"),
              "main_reaction_yaw": ("T4i", "T4")},
     "gyro": {"quadrature": ("G1",), "zero_rate_output": ("G2", "RB"), "euler_extra": ("G3",)},
 }
