@@ -65,3 +65,21 @@ def fix_all_but(parameters, free: Sequence[str]):
         if p.vary and p.name not in free:
             P = P.updated(p.name, vary=False)
     return P
+
+
+def discovery_options_class():
+    """``DiscoveryOptions`` of the installed loop (``trms_id.discovery``; main before issue 13 had it in
+    ``trms_id.analysis.discovery`` — the baseline row runs this harness on that code)."""
+    try:
+        from trms_id.discovery import DiscoveryOptions
+    except ImportError:
+        from trms_id.analysis.discovery import DiscoveryOptions
+    return DiscoveryOptions
+
+
+def loop_options(**values):
+    """The loop's options with ``values`` set and one refit worker (the harness runs one case per core)."""
+    cls = discovery_options_class()
+    if "workers" in cls.__dataclass_fields__:
+        values.setdefault("workers", 1)
+    return cls(**values)

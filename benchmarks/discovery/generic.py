@@ -26,13 +26,16 @@ from typing import Any
 
 import numpy as np
 
-from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
+try:
+    from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
+except ImportError:  # main before issue 13 (the baseline row): the loop lived in trms_id.analysis.discovery
+    from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, discover
 from trms_id.estimation import EstimationOptions, Experiment
 from trms_id.integrators import IntegratorOptions
 from trms_id.models.registry import load_system_file
 
 from . import simulators as S
-from .common import fix_all_but, size_to_strength, stream
+from .common import fix_all_but, loop_options, size_to_strength, stream
 from .harness import Case, default_thresholds, outcome_fields
 
 HERE = Path(__file__).resolve().parent
@@ -87,7 +90,7 @@ def thresholds() -> dict:
 
 def discovery_options() -> DiscoveryOptions:
     """The tool's defaults; one refit worker (the harness runs one case per core)."""
-    return DiscoveryOptions(workers=1)
+    return loop_options()
 
 
 def run(case: Case) -> dict:

@@ -126,9 +126,9 @@ def git_version(root: Path = ROOT) -> dict:
 
 def default_thresholds() -> dict:
     """The loop's decision thresholds: every field of the default ``DiscoveryOptions`` except the library."""
-    from trms_id.discovery import DiscoveryOptions
+    from .common import discovery_options_class
 
-    d = options_dict(DiscoveryOptions())
+    d = options_dict(discovery_options_class()())
     for resource in RESOURCE_OPTIONS:
         d.pop(resource, None)
     return d
@@ -165,7 +165,9 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
     verdict = str(res.verdict)
     found = [str(f) for f in res.found]
     ambiguous = [str(a) for a in res.ambiguous]
-    cands = list(res.first_ranking)
+    # (getattr fallbacks: the baseline row runs the same harness on main's loop, which predates these fields)
+    iterations = getattr(res, "iterations", ()) or ()
+    cands = list(getattr(res, "first_ranking", None) or (iterations[0].candidates if iterations else ()))
     names = [c.effect.name for c in cands]
     top1 = res.top_candidate
     correct_set = set(correct_names)
@@ -190,12 +192,15 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
     }
     rec["solver_success"] = bool(res.final_result.success and res.nominal_result.success)
     rec["nominal_status"] = str(res.nominal_result.status)
-    rec["nominal_fit_time"] = _finite(res.nominal_fit_time)
-    rec["speed_ratio"] = _finite(res.speed_ratio)
-    rec["peak_memory_mb"] = {k: _finite(v) for k, v in dict(res.peak_memory_mb).items()}
-    rec["at_bounds"] = [dict(b) for b in res.at_bounds]
-    rec["steps_failed"] = [f"{s.step}: {s.reason}" for s in res.steps if s.status == "failed"]
-    rec["rule_failures"] = list(res.rule_failures)
+    nominal_time = getattr(res, "nominal_fit_time", None)
+    if nominal_time is None and hasattr(res.nominal_result, "wall_time_solve"):
+        nominal_time = res.nominal_result.wall_time_build + res.nominal_result.wall_time_solve
+    rec["nominal_fit_time"] = _finite(nominal_time)
+    rec["speed_ratio"] = _finite(getattr(res, "speed_ratio", None))
+    rec["peak_memory_mb"] = {k: _finite(v) for k, v in dict(getattr(res, "peak_memory_mb", {}) or {}).items()}
+    rec["at_bounds"] = [dict(b) for b in getattr(res, "at_bounds", ())]
+    rec["steps_failed"] = [f"{s.step}: {s.reason}" for s in getattr(res, "steps", ()) if s.status == "failed"]
+    rec["rule_failures"] = list(getattr(res, "rule_failures", ()))
     for split in ("train", "validation", "test"):
         try:
             rec[f"{split}_score_before"] = _finite(res.before.score(split, sigma))

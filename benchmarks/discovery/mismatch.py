@@ -32,12 +32,15 @@ from typing import Any
 
 import numpy as np
 
-from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
+try:
+    from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
+except ImportError:  # main before issue 13 (the baseline row): the loop lived in trms_id.analysis.discovery
+    from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, discover
 from trms_id.estimation import EstimationOptions, Experiment
 from trms_id.integrators import IntegratorOptions
 
 from . import simulators as S
-from .common import fix_all_but, size_to_strength, stream
+from .common import fix_all_but, loop_options, size_to_strength, stream
 from .harness import Case, default_thresholds, outcome_fields
 
 TITLE = "Mismatch suite: independent simulators (NumPy/SciPy) with structure and parameters off the fitted models"
@@ -97,7 +100,7 @@ def thresholds() -> dict:
 def discovery_options() -> DiscoveryOptions:
     """The tool's defaults (library: every effect that applies to the model); one refit worker, because the
     harness already runs one case per core."""
-    return DiscoveryOptions(workers=1)
+    return loop_options()
 
 
 def run(case: Case) -> dict:
@@ -125,7 +128,7 @@ TWO_DOF_TERMS = {"gyroscopic": None, "coupling_main_yaw": None, "coupling_tail_p
 TWO_DOF_NOMINAL = ModelSpec("trms.newton", terms=TWO_DOF_TERMS)
 TWO_DOF_FREE = ("J_mr", "k_tv", "J_tr", "k_th", "k_fvp", "k_fhp", "k_fhn", "b_v", "b_h", "k_cable")
 TWO_DOF_OUTPUTS = ("alpha_v", "alpha_h")
-TWO_DOF_RECORDS = {"train": ("sines", "steps"), "validation": ("steps",), "test": ("sines",)}
+TWO_DOF_RECORDS = {"train": ("steps", "sines"), "validation": ("steps",), "test": ("sines",)}
 
 
 def draw_rig(seed: int) -> S.TwoRotorRig:

@@ -31,8 +31,12 @@ from trms_id.data.inputs import generate
 from trms_id.integrators import IntegratorOptions
 from trms_id.data.noise import corrupt
 from trms_id.simulation import simulate
-from trms_id.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
+try:
+    from trms_id.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
+except ImportError:  # main before issue 13 (the baseline row): the loop lived in trms_id.analysis.discovery
+    from trms_id.analysis.discovery import DiscoveryOptions, ModelSpec, evaluate_splits
 
+from .common import loop_options
 from .harness import Case, default_thresholds, outcome_fields
 
 SIGMA = 1e-3  # rad, encoder-class noise on α_h (default of the benchmark, not a rig value)
@@ -214,7 +218,7 @@ def estimation_options() -> EstimationOptions:
 
 
 def discovery_options() -> DiscoveryOptions:
-    return DiscoveryOptions(library=LIBRARY, max_additions=2, top_k=3, workers=1)
+    return loop_options(library=LIBRARY, max_additions=2, top_k=3)
 
 
 def oracle_refit(sc: Scenario) -> dict:
@@ -229,7 +233,10 @@ def oracle_refit(sc: Scenario) -> dict:
 def run_case(sc: Scenario, *, return_result: bool = False):
     """Discovery on one scenario plus the oracle; a JSON-safe record of the outcome (and the DiscoveryResult if
     ``return_result``)."""
-    from trms_id.discovery import discover
+    try:
+        from trms_id.discovery import discover
+    except ImportError:  # main before issue 13 (baseline row)
+        from trms_id.analysis.discovery import discover
 
     t0 = time.perf_counter()
     res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), discovery_options())
@@ -414,10 +421,13 @@ def two_dof_estimation() -> EstimationOptions:
 def _timed_discovery(nominal, P, splits, est: EstimationOptions, library, effect: str | None, control: str | None,
                      strength: float, seed: int, theta: float, correct_names) -> tuple[Any, dict]:
     """One discovery run (one added effect at most, top 3 refitted) and the start of its benchmark record."""
-    from trms_id.discovery import discover
+    try:
+        from trms_id.discovery import discover
+    except ImportError:  # main before issue 13 (baseline row)
+        from trms_id.analysis.discovery import discover
 
     t0 = time.perf_counter()
-    res = discover(nominal, P, splits, est, DiscoveryOptions(library=library, max_additions=1, top_k=3, workers=1))
+    res = discover(nominal, P, splits, est, loop_options(library=library, max_additions=1, top_k=3))
     wall = time.perf_counter() - t0
     rec = {"name": f"{effect}-s{strength:g}-seed{seed}" if effect else f"{control}-seed{seed}", "effect": effect,
            "control": control, "strength": strength if effect else 0.0, "seed": seed, "theta_true": theta,
