@@ -472,6 +472,7 @@ def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], head
               f"uncommitted changes: {header.get('git', {}).get('dirty')}), outcome fingerprint "
               f"`{header.get('fingerprint')}`; run {header.get('started')} – {header.get('finished')}; "
               f"{header.get('workers')} worker processes.", "",
+              *([f"Note: {header['note']}", ""] if header.get("note") else []),
               "Thresholds (fixed before the run; every record carries them): `"
               + json.dumps(header.get("thresholds"), sort_keys=True) + "`", ""]
     checks = summary.get("targets", {})

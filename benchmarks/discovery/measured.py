@@ -60,6 +60,10 @@ CASES = (
     MeasuredCase("emps_plain", "configs/discover_emps_plain.yaml", ("emps_training",), ("M", "Fv", "offset")),
     MeasuredCase("aero_pitch_viscous", "configs/discover_aero_pitch_viscous.yaml", ("aero_pitch_step",),
                  ("T_r", "K_w", "G", "b_v")),
+    # the full hand-built structure (Coulomb friction, reaction torque): issue 13 measured a decoy accepted here
+    MeasuredCase("heli2dof_pitch", "configs/discover_heli2dof_pitch.yaml",
+                 ("heli2dof_pitch_may17", "heli2dof_pitch_may19_1", "heli2dof_pitch_may19_2"),
+                 ("fc_v", "b_v", "fc_h", "b_h", "G")),
 )
 CI_CASE = MeasuredCase("emps_plain_ci", "configs/discover_emps_plain_ci.yaml", ("emps_training",),
                        ("M", "Fv", "offset"))
@@ -226,6 +230,60 @@ def load_summaries(path: Path = SUMMARY) -> dict:
 
 
 def write_summaries(summaries: Mapping, header: Mapping, path: Path = SUMMARY) -> None:
+    """``summary.json`` and its Markdown rendering ``summary.md`` next to it."""
     doc = {"header": dict(header), "cases": dict(summaries)}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+    Path(path).with_suffix(".md").write_text(summary_markdown(doc))
+
+
+def _g(v: Any, spec: str = ".4g") -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def summary_markdown(doc: Mapping) -> str:
+    """``summary.md``: one section per case — verdict, named effects, MSE before/after, key parameters, speed."""
+    header = doc.get("header", {})
+    lines = ["# Discovery on the measured recordings: committed results", "",
+             f"Regenerate: `{header.get('command', '')}` (written {header.get('written')}, commit "
+             f"`{(header.get('git') or {}).get('commit')}`, outcome fingerprint `{header.get('fingerprint')}`). "
+             "Write-up: experiments/discovery_measured.md.", "",
+             "| case | verdict | named | discover wall time s | nominal fit s | ratio | peak memory MB |",
+             "|---|---|---|---|---|---|---|"]
+    cases = doc.get("cases", {})
+    for name, c in cases.items():
+        sp = c["speed"]
+        mem = max((v for v in (sp.get("peak_memory_mb") or {}).values() if v is not None), default=None)
+        named = ", ".join(c["found"]) or ("{" + ", ".join(c["ambiguous"]) + "}" if c["ambiguous"] else "—")
+        lines.append(f"| {name} | {c['verdict']} | {named} | {_g(sp.get('discover_wall_time_s'), '.0f')} | "
+                     f"{_g(sp.get('nominal_fit_time_s'), '.1f')} | {_g(sp.get('ratio'), '.1f')} | {_g(mem, '.0f')} |")
+    for name, c in cases.items():
+        lines += ["", f"## {name} (`{c['config']}`)", "", f"Verdict: {c['headline']}", "",
+                  "| split | output | MSE before | MSE after | NRMSE before | NRMSE after |", "|---|---|---|---|---|---|"]
+        for split, outs in c["mse"].items():
+            for o, v in outs.items():
+                n = c.get("nrmse", {}).get(split, {}).get(o, {})
+                lines.append(f"| {split} | {o} | {_g(v['before'])} | {_g(v['after'])} | {_g(n.get('before'), '.3f')} | "
+                             f"{_g(n.get('after'), '.3f')} |")
+        if c["key_parameters"]:
+            lines += ["", "| parameter | before | after |", "|---|---|---|"]
+            lines += [f"| {k} | {_g(v['before'])} | {_g(v['after'])} |" for k, v in c["key_parameters"].items()]
+        for a in c["accepted"]:
+            ests = "; ".join(f"{e.get('name')} = {_g(e.get('value'))} [{_g((e.get('interval95') or [None])[0])}, "
+                             f"{_g((e.get('interval95') or [None, None])[1])}]" for e in a["estimates"])
+            lines.append(f"\nAccepted {a['name']} ({a['title']}): {ests}.")
+        if c.get("derived"):
+            d = c["derived"]
+            lines.append(f"\nDerived: Fc = {_g(d.get('Fc_N'), '.3g')} N (published {d.get('Fc_published_N')} N; "
+                         f"{d.get('source')}).")
+        if c["ranking"]:
+            lines.append("\nFirst ranking: " + ", ".join(r["name"] for r in c["ranking"][:6]) + ".")
+        for r in c["refits"]:
+            if not r["accepted"] and r["reasons"]:
+                lines.append(f"- iteration {r['iteration']}, {r['name']} refused: {'; '.join(r['reasons'])}")
+        for k in ("improvements", "rule_failures", "steps_failed"):
+            for item in c.get(k, []):
+                lines.append(f"- {k.replace('_', ' ')}: {item}")
+        if c.get("at_bounds"):
+            lines.append("- nominal parameters at bounds: " + ", ".join(str(b.get("name")) for b in c["at_bounds"]))
+    return "\n".join(lines) + "\n"

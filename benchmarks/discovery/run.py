@@ -38,7 +38,8 @@ def result_paths(suite: str, quick: bool, out: Path | None = None) -> Path:
 
 
 def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, workers: int = 2,
-              cache: Path | None = None, out: Path | None = None, command: str = "", verbose: bool = True) -> dict:
+              cache: Path | None = None, out: Path | None = None, command: str = "", note: str = "",
+              verbose: bool = True) -> dict:
     """Run one suite and write its result files; returns the result document."""
     mod = importlib.import_module(f"benchmarks.discovery.{suite}")
     seeds = DEFAULT_SEEDS[suite] if seeds is None else seeds
@@ -49,6 +50,8 @@ def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, work
               "git": harness.git_version(), "fingerprint": fingerprint, "thresholds": thresholds,
               "targets": harness.TARGETS, "families": mod.FAMILIES, "seeds": seeds, "quick": quick,
               "workers": workers, "cases_planned": len(cases), "started": _now(), "versions": _versions()}
+    if note:
+        header["note"] = note
     t0 = time.perf_counter()
 
     def progress(rec: dict, done: int, total: int) -> None:
@@ -117,13 +120,14 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--cache", type=Path, help="case cache directory (default benchmarks/discovery/cache)")
     ap.add_argument("--out", type=Path, help="directory of the result files (default: next to this script)")
+    ap.add_argument("--note", default="", help="a sentence stored in the result header (e.g. which code ran)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     suites = SUITES if args.suite == "all" else (args.suite,)
     rc = 0
     for suite in suites:
         doc = run_suite(suite, seeds=args.seeds, quick=args.quick, workers=args.workers, cache=args.cache,
-                        out=args.out)
+                        out=args.out, note=args.note)
         checks = doc["summary"]["targets"]
         print(f"== {suite}: " + ", ".join(f"{k} {v['value']:.3f} ({'met' if v['pass'] else 'NOT met'})"
                                          for k, v in checks.items()), flush=True)
