@@ -18,6 +18,8 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
+from . import statistics as _statistics
+
 DEFAULT_LAGS = 25  # MATLAB resid
 DEFAULT_LEVEL = 0.99  # MATLAB resid confidence band
 
@@ -51,11 +53,14 @@ def ljung_box(r: np.ndarray, n: int) -> tuple[float, float]:
     return q, float(stats.chi2.sf(q, lags))
 
 
-def effective_sample_size(e: np.ndarray) -> float:
-    """N·(1 − ρ₁)/(1 + ρ₁) with ρ₁ the lag-1 autocorrelation (clipped to [0, 0.99]): the AR(1) correction."""
-    e = np.asarray(e, dtype=float)
-    rho = float(np.clip(autocorrelation(e, 1)[1], 0.0, 0.99))
-    return e.size * (1.0 - rho) / (1.0 + rho)
+def effective_sample_size(e: np.ndarray, method: str = _statistics.AcceptanceThresholds.lrv_method) -> float:
+    """N·γ̂(0)/σ̂²_LR bounded to [1, N], with σ̂²_LR the long-run variance (``analysis.statistics``).
+
+    The lag-1 AR(1) correction used before underestimated the colour of mixed white + slow noise (its
+    ρ₁ is the white share's, not the slow pole's) and let the LR test reject a true null at 11–52 % for a
+    nominal 1 % (issue 13); the long-run variance counts every lag.
+    """
+    return _statistics.effective_sample_size(e, method)
 
 
 def noise_sigma_estimate(y: np.ndarray) -> float:

@@ -1,0 +1,529 @@
+"""Acceptance statistics of ``discover`` that hold on coloured residuals: long-run variance, LR test, multiplicity.
+
+Free-run residuals of a grey-box fit are rarely white: slow sensor drift, coloured disturbances and the
+model error itself make neighbouring samples correlated, and a likelihood-ratio test that counts every
+sample as independent rejects a true null far more often than its nominal level (issue 13: 52 % at 1 %
+for 0.5 white + AR(1) φ = 0.995 noise with a lag-1 correction). This module replaces the count of samples by
+an *effective* count computed from a long-run-variance (LRV) estimate:
+
+* :func:`long_run_variance` — σ²_LR = Σ_k γ(k) = lim Var(Σ x)/N, by Newey–West (Bartlett kernel),
+  batch means, or AR prewhitening (Andrews & Monahan 1992);
+* :func:`effective_sample_size` — N·γ(0)/σ²_LR, bounded to [1, N];
+* :func:`lr_test` — the Gaussian likelihood-ratio statistic of a nested pair of fits, each experiment's
+  sample count replaced by its effective sample size. Two bases: ``"residual"`` (the LRV of the augmented
+  model's residuals, i.e. the spectrum at frequency zero) and ``"score"`` (the LRV of the score series
+  d(t)·e(t), d = e_null − e_alt the change of the fit, i.e. the noise spectrum where the tested effect
+  lives — exact for one parameter in the linear limit);
+* :func:`adjust` — Bonferroni or Holm over every column scored to choose the refits, not only the refits;
+* :class:`AcceptanceThresholds` — α, margins and the statistic's settings, fixed before any benchmark ran.
+
+Pure NumPy/SciPy; no model or estimator import, so the functions can be checked on plain arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from scipy import stats
+from scipy.signal import lfilter
+
+from ..errors import ConfigError
+
+LRV_METHODS = ("newey_west", "batch_means", "prewhiten")
+BANDWIDTH_RULES = ("andrews", "nw1994")
+BASES = ("score", "residual")
+ADJUST_METHODS = ("bonferroni", "holm")
+
+
+# --- long-run variance -----------------------------------------------------------------------------
+
+def autocovariance(x: np.ndarray, max_lag: int, *, demean: bool = True) -> np.ndarray:
+    """Biased sample autocovariance γ̂(0…max_lag) = (1/N)·Σ_t x_t x_{t+k} of a 1-D signal (FFT, O(N log N)).
+
+    The 1/N (not 1/(N−k)) normalisation keeps the estimated autocovariance sequence positive
+    semi-definite, which every kernel LRV estimator below relies on.
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    n = x.size
+    if demean:
+        x = x - x.mean()
+    max_lag = int(min(max(max_lag, 0), n - 1))
+    nfft = 1 << int(math.ceil(math.log2(max(2 * n - 1, 1))))
+    f = np.fft.rfft(x, nfft)
+    acov = np.fft.irfft(f * np.conj(f), nfft)[: max_lag + 1] / n
+    return acov
+
+
+def bandwidth(x: np.ndarray, rule: str | int = "andrews", *, demean: bool = True) -> int:
+    """Truncation lag L of the Bartlett (Newey–West) kernel.
+
+    Parameters
+    ----------
+    x : (N,) array
+        The series.
+    rule : {"andrews", "nw1994"} or int
+        ``"andrews"``: Andrews (1991) AR(1) plug-in for the Bartlett kernel,
+        L = 1.1447·(α̂·N)^{1/3} with α̂ = 4ρ̂²/((1 − ρ̂)²(1 + ρ̂)²) and ρ̂ the lag-1 autocorrelation —
+        grows with the persistence of the series; ``"nw1994"``: the fixed rule L = 4·(N/100)^{2/9}
+        (Newey & West 1994); an integer is used as given.
+    """
+    n = np.asarray(x).size
+    if isinstance(rule, (int, np.integer)) and not isinstance(rule, bool):
+        if rule < 0:
+            raise ConfigError(f"bandwidth: must be a non-negative integer, got {rule!r}")
+        return int(min(rule, n - 1))
+    if rule == "nw1994":
+        return int(min(math.floor(4.0 * (n / 100.0) ** (2.0 / 9.0)), n - 1))
+    if rule == "andrews":
+        g = autocovariance(x, 1, demean=demean)
+        rho = float(np.clip(g[1] / g[0], -0.999, 0.999)) if g[0] > 0 else 0.0
+        a = 4.0 * rho ** 2 / ((1.0 - rho) ** 2 * (1.0 + rho) ** 2)
+        return int(min(math.ceil(1.1447 * (a * n) ** (1.0 / 3.0)), n - 1))
+    raise ConfigError(f"bandwidth: unknown rule {rule!r} (choose from {', '.join(BANDWIDTH_RULES)} or an integer)")
+
+
+def _newey_west(x: np.ndarray, lag: int, demean: bool) -> float:
+    g = autocovariance(x, lag, demean=demean)
+    w = 1.0 - np.arange(1, g.size) / (lag + 1.0)
+    return float(g[0] + 2.0 * np.sum(w * g[1:]))
+
+
+def _batch_means(x: np.ndarray, batches: int, demean: bool) -> float:
+    n = x.size
+    b = n // batches
+    if b < 1:
+        raise ConfigError(f"batches: {batches} batches need at least {batches} samples, got {n}")
+    x = x[n - b * batches:]  # drop the first samples (transient side), keep equal batch lengths
+    m = x.reshape(batches, b).mean(axis=1)
+    if demean:
+        return float(b * np.var(m, ddof=1))
+    return float(b * np.mean(m ** 2))
+
+
+def _burg(x: np.ndarray, max_order: int) -> tuple[list[np.ndarray], np.ndarray]:
+    """Burg's AR estimates of every order 0…max_order: (coefficients per order, innovation variances).
+
+    Convention x_t = Σ_i a_i·x_{t−i} + u_t. Burg's reflection coefficients have |k| < 1, so every fitted
+    model is stationary (1 − Σa > 0) and, unlike Yule–Walker, Burg is nearly unbiased close to a unit
+    root — the case that matters here. O(N·max_order).
+    """
+    f = x[1:].copy()
+    b = x[:-1].copy()
+    a = np.zeros(0)
+    e = float(np.mean(x ** 2))
+    coefs, var = [a], [e]
+    for _ in range(max_order):
+        den = float(f @ f + b @ b)
+        if den <= 0.0:
+            break
+        k = 2.0 * float(f @ b) / den
+        a = np.r_[a - k * a[::-1], k]
+        e *= 1.0 - k * k
+        f, b = (f - k * b)[1:], (b - k * f)[:-1]
+        coefs.append(a)
+        var.append(e)
+        if f.size < 2:
+            break
+    return coefs, np.asarray(var)
+
+
+def _ar_select(x: np.ndarray, order: int | None, max_order: int) -> np.ndarray:
+    """AR coefficients of the given order, or of the order minimising AIC = N·log σ̂²_p + 2p."""
+    coefs, var = _burg(x, max_order if order is None else int(order))
+    if order is not None:
+        return coefs[-1]
+    aic = x.size * np.log(np.maximum(var, 1e-300)) + 2.0 * np.arange(var.size)
+    return coefs[int(np.argmin(aic))]
+
+
+def _prewhiten(x: np.ndarray, order: int | None, max_order: int | None, demean: bool, rule: str | int) -> float:
+    n = x.size
+    if demean:
+        x = x - x.mean()
+    if max_order is None:
+        max_order = int(min(math.floor(12.0 * (n / 100.0) ** 0.25), n // 10))  # Schwert (1989) rule
+    a = _ar_select(x, order, max_order)
+    u = lfilter(np.r_[1.0, -a], [1.0], x)[a.size:]
+    # Andrews–Monahan: the AR filter takes the bulk of the colour; a short Bartlett window on its
+    # innovations takes what is left, and 1/(1 − Σa)² recolours to frequency zero.
+    lrv_u = _newey_west(u, bandwidth(u, rule, demean=False), demean=False)
+    denom = (1.0 - float(np.sum(a))) ** 2
+    # Burg's fit is stationary, so 1 − Σa > 0; it is tiny near a unit root (a drift), where the LRV is
+    # huge and the effective sample size falls to its lower bound of 1.
+    return float(lrv_u / denom) if denom > 0.0 else math.inf
+
+
+def long_run_variance(e: np.ndarray, method: str = "prewhiten", *, bandwidth_rule: str | int = "andrews",
+                      batches: int = 10, order: int | None = None, max_order: int | None = None,
+                      demean: bool = True) -> float:
+    """Long-run variance σ²_LR = Σ_{k=−∞}^{∞} γ(k) of a stationary series (unit of ``e`` squared).
+
+    Parameters
+    ----------
+    e : (N,) array
+        The series (e.g. a normalised residual, dimensionless).
+    method : {"newey_west", "batch_means", "prewhiten"}
+        ``"newey_west"``: Bartlett-kernel sum of autocovariances up to the lag ``bandwidth_rule`` gives;
+        ``"batch_means"``: ``batches`` contiguous batches of length b, σ²_LR = b·Var(batch mean);
+        ``"prewhiten"``: AR(p) fit (p by AIC up to ``max_order``, or ``order``), Bartlett window on its
+        innovations, recoloured by 1/(1 − Σa)² (Andrews & Monahan 1992).
+    bandwidth_rule : {"andrews", "nw1994"} or int
+        See :func:`bandwidth` (Newey–West, and the innovations' window of ``prewhiten``).
+    batches : int
+        Number of batches of ``batch_means`` (≥ 2).
+    order, max_order : int, optional
+        AR order of ``prewhiten`` (default: AIC up to the Schwert rule 12·(N/100)^{1/4}, ≤ N/10).
+    demean : bool
+        Remove the sample mean first (False for a score series whose mean is zero by construction).
+
+    Returns
+    -------
+    float
+        σ²_LR ≥ 0 (``inf`` for a unit root found by ``prewhiten``); 0 for a constant series.
+    """
+    x = np.asarray(e, dtype=float).ravel()
+    if x.size < 2:
+        raise ConfigError(f"long_run_variance: need at least 2 samples, got {x.size}")
+    if not np.all(np.isfinite(x)):
+        raise ConfigError("long_run_variance: the series has non-finite values")
+    if method == "newey_west":
+        return max(_newey_west(x, bandwidth(x, bandwidth_rule, demean=demean), demean), 0.0)
+    if method == "batch_means":
+        if isinstance(batches, bool) or not isinstance(batches, (int, np.integer)) or batches < 2:
+            raise ConfigError(f"batches: must be an integer ≥ 2, got {batches!r}")
+        return _batch_means(x, int(batches), demean)
+    if method == "prewhiten":
+        return max(_prewhiten(x, order, max_order, demean, bandwidth_rule), 0.0)
+    raise ConfigError(f"long_run_variance: unknown method {method!r} (choose from {', '.join(LRV_METHODS)})")
+
+
+def effective_sample_size(e: np.ndarray, method: str = "prewhiten", **tuning: Any) -> float:
+    """N·γ̂(0)/σ̂²_LR bounded to [1, N]: the number of independent samples with the same variance of the mean.
+
+    ``tuning`` goes to :func:`long_run_variance` (unknown keys raise). A white series gives ≈ N; an AR(1)
+    series with pole φ gives ≈ N·(1 − φ)/(1 + φ).
+    """
+    x = np.asarray(e, dtype=float).ravel()
+    n = x.size
+    if n < 2:
+        return float(max(n, 1))
+    demean = tuning.get("demean", True)
+    g0 = float(np.mean((x - x.mean()) ** 2)) if demean else float(np.mean(x ** 2))
+    if g0 == 0.0:
+        return float(n)
+    lrv = long_run_variance(x, method, **tuning)
+    if not lrv > 0:
+        return float(n)
+    return float(np.clip(n * g0 / lrv, 1.0, n))
+
+
+# --- likelihood-ratio test -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LRTest:
+    """Likelihood-ratio test of a nested pair of fits with effective sample sizes.
+
+    Attributes
+    ----------
+    stat : float
+        Σ_e n_eff,e·n_out,e·log(RSS_null,e/RSS_alt,e) (``"residual"`` basis) or the Gaussian LR divided by the
+        variance-inflation factor κ of the fit's change (``"score"`` basis); ``inf`` when the null fit is
+        non-finite and the alternative finite.
+    df : int
+        Number of added parameters k.
+    p : float
+        Upper tail of the reference distribution (χ²_k, or k·F(k, ν) for batch means).
+    lr_white : float
+        The same statistic with every sample counted (Σ_e N_e·n_out,e·log(RSS_null/RSS_alt)).
+    n : int
+        Number of samples (time points) over the experiments.
+    n_eff : float
+        Effective number of samples used, Σ_e n_eff,e, in [1, n].
+    basis, method : str
+        How n_eff was computed (see :func:`lr_test`).
+    reference : str
+        ``"chi2"`` or ``"F"``; ``reference_dof`` is ν of the F reference (None for χ²).
+    per_experiment : mapping name -> dict
+        rss_null, rss_alt, n, n_eff of each experiment.
+    """
+
+    stat: float
+    df: int
+    p: float
+    lr_white: float
+    n: int
+    n_eff: float
+    basis: str
+    method: str
+    reference: str = "chi2"
+    reference_dof: float | None = None
+    per_experiment: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"stat": self.stat, "df": self.df, "p": self.p, "lr_white": self.lr_white, "n": self.n,
+                "n_eff": self.n_eff, "basis": self.basis, "method": self.method, "reference": self.reference,
+                "reference_dof": self.reference_dof,
+                "per_experiment": {k: dict(v) for k, v in self.per_experiment.items()}}
+
+
+def _as_2d(r: Any, name: str, side: str) -> np.ndarray:
+    a = np.asarray(r, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2 or a.shape[0] < 2:
+        raise ConfigError(f"lr_test: {side}[{name!r}] must be an (N,) or (N, outputs) array with N ≥ 2, "
+                          f"got shape {np.shape(r)}")
+    return a
+
+
+def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: int, *,
+            basis: str = "score", method: str = "prewhiten", **tuning: Any) -> LRTest:
+    """Likelihood-ratio test of an augmented fit against its nominal, sample counts corrected for colour.
+
+    Parameters
+    ----------
+    null, alt : mapping experiment -> (N,) or (N, outputs) array
+        Training residuals (y − ŷ)/σ of the nominal (null) and the augmented (alternative) fit, each output
+        divided by its noise σ (dimensionless), on the same experiments and samples.
+    df : int
+        Number of parameters the alternative adds (k ≥ 1).
+    basis : {"score", "residual"}
+        ``"residual"``: n_eff,e = N_e·γ̂₀/σ̂²_LR of the alternative's residual (the residual's spectrum at
+        frequency zero; conservative when the tested effect varies faster than the noise). ``"score"``: the
+        Gaussian LR divided by κ = Var̂(Σ_t s_t)/(σ̂²·Σ_t d_t²), s_t = Σ_o d_{t,o}·e_alt,t,o and
+        d = e_null − e_alt, i.e. the variance of the score in the direction the fit actually moved (a HAC
+        score test: for k = 1 and a linear model d is proportional to the candidate's sensitivity, so κ is
+        the noise spectrum weighted by where the effect lives; for k > 1 it is the inflation along the fitted
+        direction).
+    method : {"prewhiten", "newey_west", "batch_means"}
+        Long-run-variance estimator (:func:`long_run_variance`). With ``"batch_means"`` the reference is
+        k·F(k, B − 1) (B batches, fixed-b), otherwise χ²_k.
+    **tuning
+        ``bandwidth_rule``, ``batches``, ``order``, ``max_order`` of :func:`long_run_variance`.
+
+    Returns
+    -------
+    LRTest
+    """
+    if isinstance(df, bool) or not isinstance(df, (int, np.integer)) or df < 1:
+        raise ConfigError(f"lr_test: df must be a positive integer, got {df!r}")
+    if basis not in BASES:
+        raise ConfigError(f"lr_test: unknown basis {basis!r} (choose from {', '.join(BASES)})")
+    if method not in LRV_METHODS:
+        raise ConfigError(f"lr_test: unknown method {method!r} (choose from {', '.join(LRV_METHODS)})")
+    unknown = [k for k in tuning if k not in ("bandwidth_rule", "batches", "order", "max_order")]
+    if unknown:
+        raise ConfigError(f"lr_test: unknown option {unknown[0]!r}")
+    missing = [k for k in null if k not in alt]
+    if missing or not null:
+        raise ConfigError(f"lr_test: experiment {missing[0]!r} has no alternative residual" if missing
+                          else "lr_test: no experiments")
+    reference, nu = ("F", float(tuning.get("batches", 10)) - 1.0) if method == "batch_means" else ("chi2", None)
+    per: dict[str, dict[str, float]] = {}
+    lr_white = 0.0
+    n_total = 0
+    null_inf = False
+    # "score" pooling: κ = Σ_e H_e/σ̂_e⁴ / Σ_e U_e/σ̂_e², with U_e = Σ d², H_e = N·σ̂²_LR(s) (weights 1/σ̂_e² as
+    # in the Gaussian likelihood with one variance per experiment).
+    h_sum = u_sum = 0.0
+    stat_resid = 0.0
+    for name in null:
+        r0 = _as_2d(null[name], name, "null")
+        r1 = _as_2d(alt[name], name, "alt")
+        if r0.shape != r1.shape:
+            raise ConfigError(f"lr_test: experiment {name!r}: null residual shape {r0.shape} ≠ alt {r1.shape}")
+        n, n_out = r0.shape
+        n_total += n
+        if not np.all(np.isfinite(r1)):
+            # The augmented model failed on this experiment: no evidence for it.
+            return LRTest(0.0, int(df), 1.0, 0.0, sum(_as_2d(v, k, "alt").shape[0] for k, v in alt.items()),
+                          1.0, basis, method, reference, nu, {name: {"n": n, "alt_finite": 0.0}})
+        rss1 = float(np.sum(r1 ** 2))
+        if not np.all(np.isfinite(r0)):
+            null_inf = True
+            per[name] = {"rss_null": math.inf, "rss_alt": rss1, "n": n, "n_eff": float(n)}
+            continue
+        rss0 = float(np.sum(r0 ** 2))
+        if rss1 <= 0.0:
+            null_inf = True
+            per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": float(n)}
+            continue
+        lr_e = n * n_out * math.log(rss0 / rss1) if rss0 > 0 else 0.0
+        lr_white += lr_e
+        if basis == "residual":
+            g0 = lrv = 0.0
+            for j in range(n_out):
+                g0 += float(np.var(r1[:, j]))
+                lrv += long_run_variance(r1[:, j], method, **tuning)
+            neff = float(np.clip(n * g0 / lrv, 1.0, n)) if lrv > 0 else float(n)
+            stat_resid += neff * n_out * math.log(rss0 / rss1) if rss0 > 0 else 0.0
+        else:
+            d = r0 - r1
+            s2 = rss1 / (n * n_out)
+            u = float(np.sum(d ** 2))
+            s = np.sum(d * r1, axis=1)
+            h = n * long_run_variance(s, method, demean=False, **tuning) if u > 0 else 0.0
+            h_sum += h / s2 ** 2
+            u_sum += u / s2
+            kappa_e = max(h / (s2 * u), 1.0) if u > 0 and h > 0 else 1.0
+            neff = n / kappa_e
+        per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": neff}
+    if null_inf:
+        return LRTest(math.inf, int(df), 0.0, math.inf, n_total, float(n_total), basis, method, reference, nu, per)
+    if basis == "residual":
+        stat = stat_resid
+        n_eff = float(sum(v["n_eff"] for v in per.values()))
+    else:
+        kappa = max(h_sum / u_sum, 1.0) if u_sum > 0 and h_sum > 0 else 1.0
+        stat = lr_white / kappa
+        n_eff = float(np.clip(n_total / kappa, 1.0, n_total))
+    if stat <= 0.0:
+        p = 1.0
+    elif reference == "F":
+        p = float(stats.f.sf(stat / df, df, nu))
+    else:
+        p = float(stats.chi2.sf(stat, df))
+    return LRTest(float(stat), int(df), p, float(lr_white), n_total, n_eff, basis, method, reference, nu, per)
+
+
+# --- multiplicity ----------------------------------------------------------------------------------
+
+def adjust(p: float | Sequence[float], m: int | None = None, method: str = "bonferroni") -> float | np.ndarray:
+    """Family-wise adjusted p-value(s) over m hypotheses, m counting every column scored to choose the refits.
+
+    Choosing the refits by a score over m candidate columns and then testing only the chosen ones is a
+    test of all m: the union bound (Bonferroni) holds whatever the choice was. Holm's step-down is
+    uniformly more powerful and still controls the family-wise error: the columns not refitted enter with
+    p = 1 (Holm is monotone in every p-value, so this can only remove rejections).
+
+    Parameters
+    ----------
+    p : float or sequence of float
+        p-value(s) of the hypotheses actually tested (each in [0, 1]).
+    m : int, optional
+        Size of the family, ≥ the number of p-values (default: that number).
+    method : {"bonferroni", "holm"}
+        For a single p-value both give min(1, m·p) (Holm's first step).
+
+    Returns
+    -------
+    float or (len(p),) array
+        Adjusted p-values in [0, 1], in the order given; non-decreasing in each p and in m.
+    """
+    if method not in ADJUST_METHODS:
+        raise ConfigError(f"adjust: unknown method {method!r} (choose from {', '.join(ADJUST_METHODS)})")
+    scalar = np.ndim(p) == 0
+    ps = np.atleast_1d(np.asarray(p, dtype=float))
+    if ps.ndim != 1 or np.any(~np.isfinite(ps)) or np.any(ps < 0) or np.any(ps > 1):
+        raise ConfigError(f"adjust: p-values must lie in [0, 1], got {p!r}")
+    k = ps.size
+    if m is None:
+        m = k
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < max(k, 1):
+        raise ConfigError(f"adjust: m (every column scored) must be an integer ≥ the {k} tested, got {m!r}")
+    if method == "bonferroni" or k <= 1:
+        out = np.minimum(1.0, ps * m)
+    else:
+        order = np.argsort(ps, kind="stable")
+        steps = np.minimum(1.0, (m - np.arange(k)) * ps[order])
+        out = np.empty(k)
+        out[order] = np.maximum.accumulate(steps)
+    return float(out[0]) if scalar else out
+
+
+# --- thresholds ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class AcceptanceThresholds:
+    """The acceptance rule's numbers, fixed before any benchmark was run (discovery.md §5), with their reasons.
+
+    Parameters
+    ----------
+    alpha : float
+        Family-wise level of the LR test after :func:`adjust`: 0.01, the level MATLAB ``resid`` uses for its
+        residual bands and the one the loop has always used, so the benchmark's level is checked at the same
+        nominal value the user sees.
+    multiplicity : {"bonferroni", "holm"}
+        Correction over every scored column. Bonferroni: the loop tests the refits one at a time, and
+        for the smallest p-value Holm equals Bonferroni.
+    min_improvement : float
+        Relative drop of the validation error an effect must give on most validation experiments: 0.05, a
+        practical-difference margin (smaller gains are within the run-to-run spread of free-run errors on
+        coloured data and are not worth a new term).
+    basis, lrv_method : str
+        How the LR test's effective sample size is computed (:func:`lr_test`).
+    bandwidth_rule : str or int
+        Newey–West truncation rule (:func:`bandwidth`).
+    batches : int
+        Batches of the batch-means estimator.
+    ljung_box_veto : bool
+        Whether a refit whose residual Ljung–Box Q does not fall is refused (True) or Q is only reported
+        (False). Q measures whiteness over 25 lags, not the fit of the tested direction; under coloured noise it
+        moves by chance, and a real effect can raise it (issue 13: an input delay that cut validation MSE
+        10.9 % raised Q 4.50e5 → 4.63e5).
+    """
+
+    alpha: float = 0.01
+    multiplicity: str = "bonferroni"
+    min_improvement: float = 0.05
+    basis: str = "score"
+    lrv_method: str = "prewhiten"
+    bandwidth_rule: str | int = "andrews"
+    batches: int = 10
+    ljung_box_veto: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "min_improvement"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+                raise ConfigError(f"acceptance.{name}: must be a number in (0, 1), got {v!r}")
+        if self.multiplicity not in ADJUST_METHODS:
+            raise ConfigError(f"acceptance.multiplicity: unknown method {self.multiplicity!r} "
+                              f"(choose from {', '.join(ADJUST_METHODS)})")
+        if self.basis not in BASES:
+            raise ConfigError(f"acceptance.basis: unknown basis {self.basis!r} (choose from {', '.join(BASES)})")
+        if self.lrv_method not in LRV_METHODS:
+            raise ConfigError(f"acceptance.lrv_method: unknown method {self.lrv_method!r} "
+                              f"(choose from {', '.join(LRV_METHODS)})")
+        if not (self.bandwidth_rule in BANDWIDTH_RULES or (isinstance(self.bandwidth_rule, int)
+                                                          and not isinstance(self.bandwidth_rule, bool)
+                                                          and self.bandwidth_rule >= 0)):
+            raise ConfigError(f"acceptance.bandwidth_rule: expected one of {', '.join(BANDWIDTH_RULES)} or a "
+                              f"non-negative integer, got {self.bandwidth_rule!r}")
+        if isinstance(self.batches, bool) or not isinstance(self.batches, int) or self.batches < 2:
+            raise ConfigError(f"acceptance.batches: must be an integer ≥ 2, got {self.batches!r}")
+        if not isinstance(self.ljung_box_veto, bool):
+            raise ConfigError(f"acceptance.ljung_box_veto: must be true or false, got {self.ljung_box_veto!r}")
+
+    @classmethod
+    def from_mapping(cls, spec: Mapping[str, Any] | None, where: str = "acceptance") -> "AcceptanceThresholds":
+        """Thresholds from a config mapping; unknown keys are ConfigErrors naming ``where.key``."""
+        spec = dict(spec or {})
+        allowed = set(cls.__dataclass_fields__)
+        unknown = [k for k in spec if k not in allowed]
+        if unknown:
+            raise ConfigError(f"{where}.{unknown[0]}: unknown acceptance option (allowed: {', '.join(sorted(allowed))})")
+        return cls(**spec)
+
+    def lr_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`lr_test` these thresholds select."""
+        out: dict[str, Any] = {"basis": self.basis, "method": self.lrv_method}
+        if self.lrv_method == "batch_means":
+            out["batches"] = self.batches
+        else:
+            out["bandwidth_rule"] = self.bandwidth_rule
+        return out
+
+    def lr_test(self, null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: int) -> LRTest:
+        """:func:`lr_test` with these settings."""
+        return lr_test(null, alt, df, **self.lr_options())
+
+    def adjust(self, p: float | Sequence[float], m: int | None = None) -> float | np.ndarray:
+        """:func:`adjust` with this multiplicity method."""
+        return adjust(p, m, self.multiplicity)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
