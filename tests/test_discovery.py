@@ -428,6 +428,6 @@ def test_null_refit_exposes_an_escape_from_a_bad_nominal():
         (r,) = _refit([cand], base, splits, est, sig, opt, runner, 1)
         assert r.val_after < r.val_before  # the converged refit is better than the stopped nominal ...
         forced = replace(r, accepted=True, passed_rules=True, reasons=())  # ... suppose it passed every rule
-        (r2,), better = _null_refits([forced], base, splits, est, sig, opt, runner, 6.63)
+        (r2,), better = _null_refits([forced], base, splits, est, sig, opt, runner)
     assert better is not None and r2.null is not None and r2.null.improved_nominal
     assert not r2.accepted and any("the nominal improved" in x for x in r2.reasons), r2.reasons

@@ -5,8 +5,9 @@ the nominal fit, or a null refit that ended lower). Rules, each giving a reason 
 
 (a) the refit converged;
 (b) the validation free-run error (Σ MSE/σ²) drops by ``min_improvement`` and on most validation experiments;
-(c) a likelihood-ratio test on the training residuals, with an effective sample size corrected for residual
-    autocorrelation, is significant after a multiplicity correction over every column scored;
+(c) a likelihood-ratio test on the training residuals, with effective sample sizes from the long-run variance
+    (:func:`trms_id.analysis.statistics.lr_test`), is significant after the multiplicity correction over every
+    column scored (:func:`trms_id.analysis.statistics.adjust`);
 (d) every effect parameter's 95 % interval is finite and strictly inside its bounds;
 (e) when the null refit (the nominal restarted from the candidate's optimum without the effect) ends
     significantly lower than the nominal, the candidate is judged against that null refit; a gain the null refit
@@ -26,7 +27,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from ..analysis import residuals as _residuals
+from ..analysis.statistics import AcceptanceThresholds, LRTest
 from ..models.base import Model
 from .evaluation import SplitEvaluation, normalised_residuals, total_q
 from .options import DiscoveryOptions
@@ -34,48 +35,28 @@ from .ranking import Candidate
 from .spec import ModelSpec
 
 
-# --- statistics -----------------------------------------------------------------------------------------
+# --- statistics (trms_id.analysis.statistics) -------------------------------------------------------------
 
-def effective_sample_size(e: np.ndarray) -> float:
-    """Effective sample size of one residual signal for the likelihood-ratio test."""
-    return _residuals.effective_sample_size(e)
-
-
-def train_rss(ev: SplitEvaluation, sigma: Mapping[str, float]) -> dict[str, tuple[float, float, int]]:
-    """Per training experiment: (Σ normalised squared residual, effective sample size, N)."""
-    out = {}
-    for name, e in normalised_residuals(ev, "train", sigma).items():
-        if not np.all(np.isfinite(e)):
-            out[name] = (math.inf, 1.0, e.shape[0])
-            continue
-        neff = float(np.mean([effective_sample_size(e[:, j]) for j in range(e.shape[1])]))
-        out[name] = (float(np.sum(e ** 2)), neff, e.shape[0])
-    return out
+def thresholds(options: DiscoveryOptions) -> AcceptanceThresholds:
+    """The acceptance statistics' settings for these options (level, validation margin, Ljung–Box veto)."""
+    return AcceptanceThresholds(alpha=options.alpha, min_improvement=options.min_improvement,
+                                ljung_box_veto=options.whiteness_veto)
 
 
-def lr_statistic(rss_small: Mapping[str, tuple], rss_big: Mapping[str, tuple]) -> float:
-    """Gaussian LR statistic Σ_exp N_eff·log(RSS_small/RSS_big) (N_eff of the bigger model)."""
-    lr = 0.0
-    for name, (r0, _, _) in rss_small.items():
-        if name not in rss_big:
-            continue
-        r1, neff, _ = rss_big[name]
-        if math.isfinite(r0) and math.isfinite(r1) and r1 > 0:
-            lr += neff * math.log(r0 / r1)
-        elif not math.isfinite(r0) and math.isfinite(r1):
-            return math.inf
-        elif not math.isfinite(r1):
-            return -math.inf
-    return lr
+def train_residuals(ev: SplitEvaluation, sigma: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """Normalised training residuals (y − ŷ)/σ per experiment (the LR test's input)."""
+    return normalised_residuals(ev, "train", sigma)
 
 
-def lr_test(rss_small, rss_big, k: int, n_tests: int) -> tuple[float, float, float]:
-    """(statistic, p-value against χ²_k, p-value after Bonferroni over ``n_tests`` columns)."""
-    lr = lr_statistic(rss_small, rss_big)
-    if math.isnan(lr) or lr == -math.inf:
-        return lr, 1.0, 1.0
-    p = float(stats.chi2.sf(lr, max(k, 1))) if math.isfinite(lr) else 0.0
-    return lr, p, min(1.0, p * max(n_tests, 1))
+def lr_test(null_ev: SplitEvaluation, alt_ev: SplitEvaluation, sigma: Mapping[str, float], k: int, n_tests: int,
+            options: DiscoveryOptions) -> tuple[LRTest, float]:
+    """LR test of ``alt_ev``'s fit against ``null_ev``'s (effective sample sizes from the long-run variance) and
+    its p-value adjusted over ``n_tests`` columns scored (:func:`trms_id.analysis.statistics.adjust`)."""
+    thr = thresholds(options)
+    null, alt = train_residuals(null_ev, sigma), train_residuals(alt_ev, sigma)
+    common = {n: null[n] for n in null if n in alt}
+    test = thr.lr_test(common, {n: alt[n] for n in common}, max(int(k), 1))
+    return test, float(thr.adjust(test.p, max(int(n_tests), 1)))
 
 
 # --- the best nominal -----------------------------------------------------------------------------------
@@ -103,10 +84,6 @@ class Baseline:
     @property
     def per_val(self) -> dict[str, float]:
         return self.evaluation.per_experiment("validation", self.sigma)
-
-    @property
-    def rss(self):
-        return train_rss(self.evaluation, self.sigma)
 
     @property
     def q(self) -> float:
@@ -216,7 +193,8 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     val_after = ev.score("validation", sigma)
     per_after = ev.per_experiment("validation", sigma)
     improved = sum(per_after.get(k, math.inf) < per_before[k] for k in per_before)
-    lr, lr_p, lr_adj = lr_test(baseline.rss, train_rss(ev, sigma), len(candidate.parameters), n_tests)
+    test, lr_adj = lr_test(baseline.evaluation, ev, sigma, len(candidate.parameters), n_tests, options)
+    lr, lr_p = test.stat, test.p
     ok_params = params_admissible(res, candidate.parameters)
     q_after = total_q(outcome.tests)
     reasons = []
@@ -233,7 +211,7 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
                        f"{n_tests} columns scored)")
     if not ok_params:
         reasons.append("effect parameter at a bound or without a finite confidence interval")
-    if options.whiteness_veto and not q_after < q_before:
+    if thresholds(options).ljung_box_veto and not q_after < q_before:
         reasons.append("residual whiteness did not improve (Ljung–Box Q)")
     passed = not reasons
     return Refit(candidate, spec, model, res, ev, val_before, val_after, improved, len(per_before), lr, lr_p, lr_adj,

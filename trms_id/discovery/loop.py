@@ -15,7 +15,6 @@ from dataclasses import replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy import stats
 
 from ..analysis.force import extract_force
 from ..analysis.residuals import combine
@@ -23,7 +22,7 @@ from ..effects import EffectLibrary, library_for, signal_scales
 from ..errors import EstimationError, ModelError, TrmsIdError
 from ..estimation import EstimationOptions, Experiment
 from ..params import ParameterSet
-from .acceptance import Baseline, NullRefit, Refit, assess, lr_statistic, refused, select, train_rss
+from .acceptance import Baseline, NullRefit, Refit, assess, lr_test, refused, select
 from .evaluation import SPLITS, noise_levels, run_residual_tests
 from .options import DiscoveryOptions
 from .ranking import Ranking, rank_candidates, refit_order
@@ -237,7 +236,6 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     end = "white"
     restarts = 0
     it = 0
-    crit = float(stats.chi2.isf(options.alpha, 1))
     while True:
         t_it = time.perf_counter()
         tests = base.tests
@@ -297,7 +295,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         # --- null refits: is the gain reachable without the effect? -------------------------------------------
         better = None
         if options.null_refit:
-            refits, better = _null_refits(refits, base, splits, est, sigma, options, runner, crit)
+            refits, better = _null_refits(refits, base, splits, est, sigma, options, runner)
         if better is not None:
             note = (f"iteration {it}: the nominal improved — the null refit of {better[1]} (nominal restarted from "
                     f"its optimum without the effect) ended at training cost {float(better[0].result.cost):.6g} "
@@ -422,11 +420,12 @@ def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner
     return [assess(c, s, m, oc, base, options, n_tests) for (c, s, m), oc in zip(built, outcomes)]
 
 
-def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, options, runner, crit: float):
+def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, options, runner):
     """Null refits of every passing candidate; returns (refits with their null results, better nominal or None).
 
     A null refit "improves the nominal" when its training fit is better than the baseline's by a significant
-    likelihood-ratio statistic (same effective sample size, one degree of freedom, level ``alpha``).
+    likelihood-ratio test (the acceptance test's effective sample sizes, one degree of freedom, level ``alpha``,
+    no multiplicity: the question is whether the nominal is at its best, not whether an effect exists).
     """
     passing = [r.val_after for r in refits if r.accepted]
     if not passing:
@@ -440,7 +439,6 @@ def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, option
     outcomes = runner.run(jobs)
     out = list(refits)
     better = None
-    base_rss = base.rss
     for i, oc in zip(todo, outcomes):
         r = refits[i]
         if not oc.usable:
@@ -448,7 +446,8 @@ def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, option
                                                str(oc.result.status) if oc.result is not None else "error", False,
                                                oc.error))
             continue
-        improved = lr_statistic(base_rss, train_rss(oc.evaluation, sigma)) > crit
+        improved = float(oc.result.cost) < base.cost and \
+            lr_test(base.evaluation, oc.evaluation, sigma, 1, 1, options)[1] < options.alpha
         null = NullRefit(float(oc.result.cost), oc.evaluation.score("validation", sigma), True,
                          str(oc.result.status), improved)
         if not improved:

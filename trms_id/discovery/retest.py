@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from ..estimation import EstimationOptions, Experiment
-from .acceptance import Baseline, lr_test, train_rss
+from .acceptance import Baseline, lr_test
 from .evaluation import SplitEvaluation
 from .options import DiscoveryOptions
 from .refit import FitJob, FitRunner, start_parameters
@@ -28,8 +28,8 @@ class Addition:
 class Retest:
     """Likelihood-ratio and validation re-test of an earlier addition after a later acceptance.
 
-    ``lr_stat`` = Σ_train N_eff·log(RSS_without/RSS_with) (N_eff of the model with the effect, as in the
-    acceptance test), χ²_k reference, Bonferroni over the additions re-tested in that round; ``val_drop`` =
+    ``lr_stat``: the LR test of the model with the addition against the model without it, as in acceptance
+    (:func:`trms_id.analysis.statistics.lr_test`), Bonferroni over the additions re-tested in that round; ``val_drop`` =
     1 − val_with/val_without, the relative validation error the addition still saves. The addition is kept
     only if both the LR test and the validation rule of acceptance (``min_improvement`` on most validation
     experiments) still pass; a refit without it that fails keeps it.
@@ -68,7 +68,6 @@ def retest_additions(additions: Sequence[Addition], current: Baseline, splits: M
     the model without addition i (None when that refit failed).
     """
     sigma = current.sigma
-    rss_with = current.rss
     val_with = current.val
     per_with = current.per_val
     m = max(len(additions), 1)
@@ -91,7 +90,8 @@ def retest_additions(additions: Sequence[Addition], current: Baseline, splits: M
             fits.append(None)
             continue
         ev0: SplitEvaluation = oc.evaluation
-        lr, lr_p, lr_adj = lr_test(train_rss(ev0, sigma), rss_with, max(len(a.parameters), 1), m)
+        test, lr_adj = lr_test(ev0, current.evaluation, sigma, max(len(a.parameters), 1), m, options)
+        lr, lr_p = test.stat, test.p
         val_without = ev0.score("validation", sigma)
         per_without = ev0.per_experiment("validation", sigma)
         improved = sum(per_with[n] < per_without.get(n, math.inf) for n in per_with)
