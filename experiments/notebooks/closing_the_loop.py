@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -20,7 +22,7 @@
 # discovery benchmark (`trms_id.analysis.bench.make_scenario`, used by `experiments/bench_discovery.py`),
 # sized so that the missing torque moves the yaw by 10 σ RMS.
 #
-# The loop (`trms_id.analysis.discovery.discover`): nominal fit → residual tests → residual force
+# The loop (`trms_id.discovery.discover`): nominal fit → residual tests → residual force
 # (an interval-constant disturbance fitted by regularised multiple shooting) → candidate effects ranked
 # against that force → top candidates re-embedded in the physical model and refitted → accepted only if the
 # validation error drops, a likelihood-ratio test is significant, the effect parameter has a finite interval
@@ -45,7 +47,7 @@ import numpy as np
 
 import trms_id
 from trms_id.analysis.bench import SIGMA, discovery_options, estimation_options, make_scenario
-from trms_id.analysis.discovery import discover
+from trms_id.discovery import discover
 from trms_id.analysis.residuals import autocorrelation
 from trms_id.estimation import Experiment
 from trms_id.reporting.tables import markdown_table

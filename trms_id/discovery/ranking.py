@@ -34,6 +34,7 @@ from ..errors import ModelError, TrmsIdError
 from ..models.base import Model
 from ..params import ParameterSet
 from .options import DiscoveryOptions
+from .refit import start_parameters
 from .spec import ModelSpec
 
 log = logging.getLogger(__name__)
@@ -223,7 +224,8 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
             new = [p.name for p in aug.parameters if p.name not in existing and p.vary]
             if not new:
                 break
-            pa = aug.parameters.with_values({**params.value_dict(), **{k: 0.0 for k in new}})
+            # the nominal's values *and* bounds (a config may widen them), the candidate at its neutral value 0
+            pa = start_parameters(aug.parameters, params, new, [0.0] * len(new))
             lo = np.array([aug.parameters[k].lower for k in new])
             hi = np.array([aug.parameters[k].upper for k in new])
             k = len(new)
