@@ -31,7 +31,10 @@ class DiscoveryOptions:
     nominal_starts : int
         Starts of the nominal fit (the configured start, then the estimator's multistart draws).
     suspect_starts : int
-        Starts of the nominal fit when the first one is suspect (did not converge, or parameters at bounds).
+        Starts of the nominal fit when the first one is suspect (did not converge after the continuation, or
+        parameters at bounds): the best nominal so far, then ``suspect_starts − 1`` estimator multistart draws
+        around it. 2 by default: one more route at about one nominal fit's cost (discover's wall-time target is
+        4× the nominal fit).
     whiteness_veto : bool
         Refuse a candidate whose refit does not lower the training residuals' Ljung–Box Q. Off by default:
         residual whiteness is a reported diagnostic (discovery.md §5); a real effect under coloured noise or
@@ -74,7 +77,7 @@ class DiscoveryOptions:
     refit_budget: float = 2.0
     workers: int = 2
     nominal_starts: int = 1
-    suspect_starts: int = 3
+    suspect_starts: int = 2
     whiteness_veto: bool = False
     null_refit: bool = True
     max_nominal_restarts: int = 2
