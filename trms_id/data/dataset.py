@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -180,6 +179,9 @@ def _validate(ds: Dataset, required: tuple[str, ...], source: str, rtol: float, 
 # --- writing -------------------------------------------------------------------------------
 _STEM = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
 
+FILE_FORMATS = ("csv", "parquet")
+"""Data-file formats of a canonical dataset; the sidecar is the same for both."""
+
 
 def _plain(value: Any, where: str) -> Any:
     """A YAML-safe copy of meta: numpy scalars/arrays → Python numbers/lists, tuples → lists."""
@@ -202,16 +204,19 @@ def _plain(value: Any, where: str) -> Any:
     raise DataError(f"{where}: cannot store a {type(value).__name__} in a dataset sidecar")
 
 
-def write_dataset(ds: Dataset, folder: str | Path) -> Path:
-    """Write ``<folder>/<name>.csv`` and its sidecar ``<name>.yaml``; returns the CSV path.
+def write_dataset(ds: Dataset, folder: str | Path, format: str = "csv") -> Path:
+    """Write ``<folder>/<name>.csv`` (or ``.parquet``) and its sidecar ``<name>.yaml``; returns the data path.
 
     The CSV has the header ``t,<signal>,...`` and one row per sample; every value is written with
     ``repr`` (the shortest string that reads back to the same float), so a write/read round trip is
-    exact and the same dataset always gives the same bytes. The sidecar holds the format tag, the
-    sample time (s), the row count, the unit of every column and ``meta`` (provenance). The dataset
-    is validated first; nothing is written for an invalid one. ``meta["file"]`` (set by
-    :func:`read_dataset`) is not stored: it is where the file is, not what it holds.
+    exact and the same dataset always gives the same bytes. Parquet stores the same columns as
+    float64 (exact by construction). The sidecar holds the format tag, the sample time (s), the row
+    count, the unit of every column and ``meta`` (provenance). The dataset is validated first; nothing
+    is written for an invalid one. ``meta["file"]`` (set by :func:`read_dataset`) is not stored: it is
+    where the file is, not what it holds.
     """
+    if format not in FILE_FORMATS:
+        raise DataError(f"dataset {ds.name}: unknown file format {format!r} (formats: {', '.join(FILE_FORMATS)})")
     if not isinstance(ds.name, str) or not _STEM.fullmatch(ds.name):
         raise DataError(f"dataset name {ds.name!r} is not a valid file stem (letters, digits, _ . -)")
     validate_dataset(ds)
@@ -221,62 +226,113 @@ def write_dataset(ds: Dataset, folder: str | Path) -> Path:
     meta = _plain({k: v for k, v in ds.meta.items() if k != "file"}, "meta")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    cols = [ds.t.tolist()] + [ds[n].tolist() for n in ds.names]
-    out = io.StringIO()
-    out.write(",".join(("t",) + ds.names) + "\n")
-    for row in zip(*cols):
-        out.write(",".join(map(float.__repr__, row)) + "\n")
     # Rounded to 12 digits so the sidecar shows 0.01, not the mean of rounded steps.
     sample_time = float(f"{(ds.t[-1] - ds.t[0]) / (ds.n - 1):.12g}")
     doc = {"format": FORMAT, "sample_time": sample_time, "rows": ds.n,
            "units": {"t": "s", **{n: ds.units[n] for n in ds.names}}, "meta": meta}
     text = yaml.safe_dump(doc, sort_keys=False, allow_unicode=True, default_flow_style=False, width=100)
-    csv_path = folder / f"{ds.name}.csv"
-    csv_path.write_bytes(out.getvalue().encode("utf-8"))
-    csv_path.with_suffix(".yaml").write_bytes(text.encode("utf-8"))
-    return csv_path
+    data_path = folder / f"{ds.name}.{format}"
+    other = data_path.with_suffix(".parquet" if format == "csv" else ".csv")
+    if format == "csv":
+        # column by column: one repr per value, then rows joined (the bytes of the row-wise loop, faster)
+        cols = [list(map(float.__repr__, ds.t.tolist()))] + [list(map(float.__repr__, ds[n].tolist()))
+                                                             for n in ds.names]
+        body = "\n".join(map(",".join, zip(*cols)))
+        data_path.write_bytes((",".join(("t",) + ds.names) + "\n" + body + "\n").encode("utf-8"))
+    else:
+        pa, pq = _pyarrow("write Parquet")
+        table = pa.table({"t": ds.t, **{n: ds[n] for n in ds.names}})
+        pq.write_table(table, data_path)
+    # a stale file of the other format would make the sidecar ambiguous
+    other.unlink(missing_ok=True)
+    data_path.with_suffix(".yaml").write_bytes(text.encode("utf-8"))
+    return data_path
+
+
+def _pyarrow(what: str):
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # pragma: no cover - pyarrow is a dependency; this is for broken installs
+        raise DataError(f"cannot {what}: the pyarrow package is not installed (pip install pyarrow)") from None
+    return pa, pq
 
 
 # --- reading -------------------------------------------------------------------------------
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+# ASCII digits only: float() would also take other scripts' digits, which no logger writes.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NONFINITE = {f"{s}{w}" for s in ("", "+", "-") for w in ("nan", "inf", "infinity")}
 
 
-def read_dataset(path: str | Path, required: Iterable[str] = (), rtol: float = UNIFORM_RTOL) -> Dataset:
-    """Read a canonical dataset (the ``.csv`` or its ``.yaml`` sidecar may be named).
+def dataset_files(path: str | Path) -> tuple[Path, Path]:
+    """(data file, sidecar) of a canonical dataset named by either; DataError when one is missing.
+
+    The data file is ``<name>.csv`` or ``<name>.parquet``; naming the sidecar finds whichever exists.
+    """
+    path = Path(path)
+    if path.suffix not in (".csv", ".parquet", ".yaml"):
+        raise DataError(f"{path}: a dataset is a .csv or .parquet file with a .yaml sidecar "
+                        f"(got suffix {path.suffix!r})")
+    yaml_path = path.with_suffix(".yaml")
+    if path.suffix == ".yaml":
+        found = [p for p in (path.with_suffix(".csv"), path.with_suffix(".parquet")) if p.is_file()]
+        if len(found) > 1:
+            raise DataError(f"{path}: both {found[0].name} and {found[1].name} exist; name the data file")
+        data_path = found[0] if found else path.with_suffix(".csv")
+    else:
+        data_path = path
+    if not data_path.is_file():
+        raise DataError(f"{data_path}: dataset file does not exist")
+    if not yaml_path.is_file():
+        raise DataError(f"{yaml_path}: dataset sidecar does not exist ({data_path.name} is not a canonical "
+                        "dataset: convert a raw recording with 'trms-id import', or give the config entry an "
+                        "'import:' mapping)")
+    return data_path, yaml_path
+
+
+def is_canonical(path: str | Path) -> bool:
+    """True when ``path`` is a .csv/.parquet file with a .yaml sidecar beside it (a canonical dataset)."""
+    path = Path(path)
+    return path.suffix in (".csv", ".parquet") and path.is_file() and path.with_suffix(".yaml").is_file()
+
+
+def read_dataset(path: str | Path, required: Iterable[str] = (), rtol: float = UNIFORM_RTOL,
+                 uniform: bool = True) -> Dataset:
+    """Read a canonical dataset (the ``.csv``/``.parquet`` data file or its ``.yaml`` sidecar may be named).
 
     Parameters
     ----------
     path : str or Path
-        ``<name>.csv`` or ``<name>.yaml``; the other file must sit next to it.
+        ``<name>.csv``, ``<name>.parquet`` or ``<name>.yaml``; the other file must sit next to it.
     required : iterable of str
         Columns that must be present.
     rtol : float
         Uniform-time tolerance relative to the sidecar's sample time.
+    uniform : bool
+        Check that time is strictly increasing and uniform (default). ``False`` leaves the time base
+        to the caller, which resamples it (:mod:`trms_id.data.timegrid`) and validates the result:
+        a jittered record must not be refused before resampling can fix it.
 
     Returns
     -------
     Dataset
-        Named after the file stem; ``meta`` is the sidecar's meta plus ``file`` (the CSV path).
+        Named after the file stem; ``meta`` is the sidecar's meta plus ``file`` (the data path).
 
     Raises
     ------
     DataError
-        For a missing file, malformed YAML or CSV, unknown sidecar key, unknown unit, non-finite
-        value, non-increasing or non-uniform time, or a missing required column; the message names
-        the file and, where there is one, the column and row.
+        For a missing file, malformed YAML, CSV or Parquet, unknown sidecar key, unknown unit,
+        non-finite value, non-increasing or non-uniform time, or a missing required column; the
+        message names the file and, where there is one, the column and row.
     """
-    path = Path(path)
-    if path.suffix not in (".csv", ".yaml"):
-        raise DataError(f"{path}: a dataset is a .csv file with a .yaml sidecar (got suffix {path.suffix!r})")
-    csv_path, yaml_path = path.with_suffix(".csv"), path.with_suffix(".yaml")
-    for p, what in ((csv_path, "dataset file"), (yaml_path, "dataset sidecar")):
-        if not p.is_file():
-            raise DataError(f"{p}: {what} does not exist")
+    data_path, yaml_path = dataset_files(path)
     side = _read_sidecar(yaml_path)
-    header, columns = _read_csv(csv_path)
-    if len(columns[0]) != side["rows"]:
-        raise DataError(f"{csv_path}: has {len(columns[0])} data rows but the sidecar {yaml_path.name} says "
+    if data_path.suffix == ".csv":
+        header, columns = _read_csv(data_path)
+    else:
+        header, columns = _read_parquet(data_path)
+    if columns[0].size != side["rows"]:
+        raise DataError(f"{data_path}: has {columns[0].size} data rows but the sidecar {yaml_path.name} says "
                         f"rows: {side['rows']} (truncated or appended file?)")
     units = side["units"]
     for name in header:
@@ -284,10 +340,26 @@ def read_dataset(path: str | Path, required: Iterable[str] = (), rtol: float = U
             raise DataError(f"{yaml_path}: column {name!r} has no unit (units lists: {', '.join(units)})")
     for name in units:
         if name not in header:
-            raise DataError(f"{yaml_path}: unit given for column {name!r}, which {csv_path.name} does not have")
-    ds = Dataset(csv_path.stem, np.array(columns[0]), {n: np.array(c) for n, c in zip(header[1:], columns[1:])},
-                 {n: u for n, u in units.items() if n != "t"}, {**side["meta"], "file": str(csv_path)})
-    return _validate(ds, tuple(required), str(csv_path), rtol, side["sample_time"], lines=True)
+            raise DataError(f"{yaml_path}: unit given for column {name!r}, which {data_path.name} does not have")
+    ds = Dataset(data_path.stem, columns[0], dict(zip(header[1:], columns[1:])),
+                 {n: u for n, u in units.items() if n != "t"}, {**side["meta"], "file": str(data_path)})
+    if not uniform:
+        return _validate_values(ds, tuple(required), str(data_path), lines=True)
+    return _validate(ds, tuple(required), str(data_path), rtol, side["sample_time"], lines=True)
+
+
+def _validate_values(ds: Dataset, required: tuple[str, ...], src: str, lines: bool) -> Dataset:
+    """The checks of :func:`_validate` that do not concern the time base (finite values, columns, units)."""
+    for name, values in (("t", ds.t), *ds.signals.items()):
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            k = int(bad[0])
+            raise DataError(f"{src}: column {name!r}, {_row(k, lines)}: value {float(values[k])!r} is not finite "
+                            f"({bad.size} non-finite value(s) in this column)")
+    missing = [c for c in required if c not in ds.signals]
+    if missing:
+        raise DataError(f"{src}: missing required column {missing[0]!r} (columns: {', '.join(ds.names) or 'none'})")
+    return ds
 
 
 def _read_sidecar(path: Path) -> dict:
@@ -324,7 +396,13 @@ def _read_sidecar(path: Path) -> dict:
     allowed = si_unit_names()
     for name, unit in units.items():
         if not isinstance(unit, str) or unit not in allowed:
-            raise DataError(f"{path}: column {name!r}: unknown unit {unit!r} (SI names: {', '.join(sorted(allowed))})")
+            hint = ""
+            if isinstance(unit, str) and unit in known_units():
+                si, _ = to_si(unit)
+                hint = (f"; a canonical dataset stores SI units ({unit!r} → {si!r}): convert the recording with "
+                        f"'trms-id import', or keep the file raw and give the unit in the config")
+            raise DataError(f"{path}: column {name!r}: unknown unit {unit!r} (SI names: "
+                            f"{', '.join(sorted(allowed))}){hint}")
     if "t" not in units:
         raise DataError(f"{path}: column 't' has no unit (it must be 's')")
     if units["t"] != "s":
@@ -336,21 +414,13 @@ def _read_sidecar(path: Path) -> dict:
     return {"sample_time": float(st), "rows": rows, "units": dict(units), "meta": meta}
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
-    """Header and columns of a canonical CSV: plain comma-separated numbers, no quoting."""
+def _header(path: Path, first: bytes) -> list[str]:
+    """Column names of a canonical CSV from its first line; every defect is a DataError naming line 1."""
     try:
-        text = path.read_bytes().decode("utf-8")
+        line = first.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise DataError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read ({exc.strerror})") from None
-    if not text.strip():
-        raise DataError(f"{path}: file is empty")
-    lines = text.split("\n")
-    if lines[-1] == "":
-        lines.pop()  # the newline that ends the last row
-    lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
-    header = lines[0].split(",")
+    header = line[:-1].split(",") if line.endswith("\r") else line.split(",")
     if header[0] != "t":
         raise DataError(f"{path}: line 1: the first column must be 't' (time in s), got {header[0]!r}")
     seen: set[str] = set()
@@ -360,16 +430,125 @@ def _read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
         if name in seen:
             raise DataError(f"{path}: line 1: column {name!r} appears twice")
         seen.add(name)
+    return header
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[np.ndarray]]:
+    """Header and columns of a canonical CSV: plain comma-separated numbers, no quoting.
+
+    The fast path parses the numbers with pyarrow (multi-threaded, correctly rounded, so the round trip
+    stays exact). Anything it does not take as plain numbers goes to :func:`_diagnose_csv`, which names
+    the file, row and column of the first defect. Bytes that pyarrow would tolerate but the format does
+    not (blanks, quotes, a carriage return other than in CRLF) send the file to the strict path as well.
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read ({exc.strerror})") from None
+    if not data[:4096].strip() and not data.strip():  # the slice spares a copy of a large file
+        raise DataError(f"{path}: file is empty")
+    nl = data.find(b"\n")
+    header = _header(path, data if nl < 0 else data[:nl])
+    start = len(data) if nl < 0 else nl + 1
+    if not data[start:start + 4096].strip(b"\r\n"):  # no data rows, or only blank lines
+        return header, _diagnose_csv(path, data, header)
+    # find/count with a start offset scan the buffer in place (memchr), no copy of the body
+    cr = data.find(b"\r", start)
+    strict_only = (data.find(b" ", start) >= 0 or data.find(b"\t", start) >= 0 or data.find(b'"', start) >= 0
+                   or data.find(b"\n\n", start) >= 0
+                   or (cr >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start)))
+    if not strict_only:
+        columns = _fast_columns(data, start, header)
+        if columns is not None:
+            return header, columns
+    return header, _diagnose_csv(path, data, header)
+
+
+def _fast_columns(data: bytes, start: int, header: list[str]) -> list[np.ndarray] | None:
+    """Columns parsed by pyarrow, or None when it refuses the text (the strict path then says why)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    try:
+        table = pacsv.read_csv(
+            pa.BufferReader(pa.py_buffer(data)[start:]),  # zero-copy: the rows after the header
+            read_options=pacsv.ReadOptions(column_names=header, use_threads=True, block_size=1 << 22),
+            parse_options=pacsv.ParseOptions(delimiter=",", quote_char=False, escape_char=False,
+                                             newlines_in_values=False, ignore_empty_lines=False),
+            convert_options=pacsv.ConvertOptions(column_types={n: pa.float64() for n in header}, null_values=[],
+                                                 strings_can_be_null=False, quoted_strings_can_be_null=False,
+                                                 check_utf8=False))
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError, pa.ArrowException):
+        return None
+    if table.num_rows == 0:
+        return None
+    out = []
+    for name in header:
+        col = table.column(name)
+        if col.null_count:
+            return None
+        # one chunk → zero-copy view; several → one concatenation per column, freed chunk by chunk
+        arr = col.chunk(0).to_numpy(zero_copy_only=False) if col.num_chunks == 1 else \
+            np.concatenate([c.to_numpy(zero_copy_only=False) for c in col.chunks])
+        out.append(np.ascontiguousarray(arr, dtype=float))
+    return out
+
+
+def _diagnose_csv(path: Path, data: bytes, header: list[str]) -> list[np.ndarray]:
+    """The strict reader: every line split and every token checked; the first defect is a DataError."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    lines = text.split("\n")
+    if lines[-1] == "":
+        lines.pop()  # the newline that ends the last row
+    lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
+    rows = lines[1:]
+    if not rows:
+        raise DataError(f"{path}: has a header but no data rows")
+    width = len(header)
+    for k, line in enumerate(rows):
+        n = line.count(",") + 1
+        if n != width:
+            raise DataError(f"{path}: {_row(k, True)} has {n} field(s), the header has {width}")
     columns: list[list[float]] = [[] for _ in header]
-    for k, line in enumerate(lines[1:]):
-        fields = line.split(",")
-        if len(fields) != len(header):
-            raise DataError(f"{path}: {_row(k, True)} has {len(fields)} field(s), the header has {len(header)}")
-        for name, col, tok in zip(header, columns, fields):
+    for k, line in enumerate(rows):
+        for name, col, tok in zip(header, columns, line.split(",")):
             if _NUMBER.fullmatch(tok) or tok.lower() in _NONFINITE:
                 col.append(float(tok))  # non-finite values are reported by the validation, by column
             else:
                 raise DataError(f"{path}: column {name!r}, {_row(k, True)}: {tok[:40]!r} is not a number")
-    if not columns[0]:
-        raise DataError(f"{path}: has a header but no data rows")
-    return header, columns
+    return [np.array(c, dtype=float) for c in columns]
+
+
+def _read_parquet(path: Path) -> tuple[list[str], list[np.ndarray]]:
+    """Header and float64 columns of a canonical Parquet file (``t`` first)."""
+    pa, pq = _pyarrow("read Parquet")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise DataError(f"{path}: cannot read Parquet ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})") \
+            from None
+    header = list(table.column_names)
+    if not header or header[0] != "t":
+        raise DataError(f"{path}: the first column must be 't' (time in s), got {header[:1]}")
+    seen: set[str] = set()
+    for name in header:
+        if not name.isidentifier():
+            raise DataError(f"{path}: column name {name!r} is not an identifier")
+        if name in seen:
+            raise DataError(f"{path}: column {name!r} appears twice")
+        seen.add(name)
+    if table.num_rows == 0:
+        raise DataError(f"{path}: has no data rows")
+    out = []
+    for name in header:
+        col = table.column(name)
+        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+            raise DataError(f"{path}: column {name!r} has type {col.type}, expected numbers")
+        if col.null_count:
+            k = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
+            raise DataError(f"{path}: column {name!r}, {_row(k, False)}: value is missing (null)")
+        out.append(np.ascontiguousarray(col.to_numpy(), dtype=float))
+    return header, out
