@@ -143,8 +143,25 @@ class ColumnMap:
 
 
 @dataclass(frozen=True)
+class ConstantInput:
+    """A model input held at one value for a whole experiment (no column needed), in ``unit``."""
+
+    value: float
+    unit: str | None = None
+
+    def to_config(self):
+        return self.value if self.unit is None else {"value": self.value, "unit": self.unit}
+
+
+@dataclass(frozen=True)
 class DataSource:
-    """One experiment: a canonical dataset file or a manifest dataset, with optional mapping."""
+    """One experiment: a canonical dataset file, a raw recording with an import spec, or a manifest dataset.
+
+    ``import_spec`` (config key ``import``) makes ``path`` a raw file read by :mod:`trms_id.data.importer`
+    when the config is loaded. ``resample`` is the grid step (s); ``max_gap``/``gaps`` say what a gap in a
+    jittered record does. ``inputs`` holds constant inputs; ``continue_from`` names the experiment whose
+    final state is this one's initial state (``"previous"``: the entry before it).
+    """
 
     path: Path | None = None
     measured: str | None = None
@@ -153,6 +170,12 @@ class DataSource:
     window: tuple[float | None, float | None] = (None, None)
     resample: float | None = None
     x0: Mapping[str, float] = field(default_factory=dict)
+    import_spec: Any = None  # trms_id.data.importer.ImportSpec
+    import_raw: Mapping[str, Any] = field(default_factory=dict)  # the spec as written (for the run folder)
+    max_gap: float | None = None
+    gaps: str = "refuse"
+    inputs: Mapping[str, ConstantInput] = field(default_factory=dict)
+    continue_from: str | None = None
 
     @property
     def label(self) -> str:
@@ -170,6 +193,7 @@ class DataConfig:
     test: tuple[DataSource, ...] = ()
     outputs: tuple[str, ...] = ()  # measured model outputs; empty = every model output
     columns: Mapping[str, ColumnMap] = field(default_factory=dict)  # defaults for every source
+    inputs: Mapping[str, ConstantInput] = field(default_factory=dict)  # constant inputs of every source
 
     def splits(self) -> dict[str, tuple[DataSource, ...]]:
         return {"train": self.train, "validation": self.validation, "test": self.test}
@@ -340,13 +364,43 @@ def _parse_columns(v: Any, path: str) -> dict[str, ColumnMap]:
     return out
 
 
-def _parse_source(v: Any, path: str, base: Path) -> DataSource:
+SOURCE_KEYS = ("file", "measured", "name", "columns", "window", "resample", "x0", "import", "inputs",
+               "continue_from")
+
+
+def _parse_constants(v: Any, path: str) -> dict[str, ConstantInput]:
+    """``{Omega_x: 0.0}`` or ``{Omega_x: {value: 5, unit: deg/s}}`` → constant inputs."""
+    out = {}
+    for name, spec in _mapping(v, path).items():
+        p = f"{path}.{name}"
+        if isinstance(spec, Mapping):
+            _keys(spec, ("value", "unit"), p)
+            if "value" not in spec:
+                raise ConfigError(f"{p}.value: missing (the constant value of input {name!r})")
+            unit = _str(spec["unit"], f"{p}.unit") if "unit" in spec else None
+            if unit is not None:
+                to_si(unit, f"{p}.unit")
+            out[name] = ConstantInput(_number(spec["value"], f"{p}.value"), unit)
+        else:
+            out[name] = ConstantInput(_number(spec, p))
+    return out
+
+
+def _parse_resample(v: Any, path: str) -> tuple[float, float | None, str]:
+    from .data.importer import parse_resample
+
+    r = parse_resample(v, path)
+    return r.dt, r.max_gap, r.gaps
+
+
+def _parse_source(v: Any, path: str, base: Path, import_defaults: Mapping | None = None) -> DataSource:
     if isinstance(v, str):
         v = {"file": v}
     s = _mapping(v, path)
-    _keys(s, ("file", "measured", "name", "columns", "window", "resample", "x0"), path)
+    _keys(s, SOURCE_KEYS, path)
     if ("file" in s) == ("measured" in s):
-        raise ConfigError(f"{path}: give exactly one of 'file' (a dataset CSV) or 'measured' (a manifest name)")
+        raise ConfigError(f"{path}: give exactly one of 'file' (a dataset or raw recording) or 'measured' "
+                          "(a manifest name)")
     file = None
     if "file" in s:
         file = (base / _str(s["file"], f"{path}.file")).resolve()
@@ -363,20 +417,53 @@ def _parse_source(v: Any, path: str, base: Path) -> DataSource:
             raise ConfigError(f"{path}.window: start ({lo:g}) must be < stop ({hi:g})")
         window = (lo, hi)
     x0 = {k: _number(x, f"{path}.x0.{k}") for k, x in _mapping(s.get("x0"), f"{path}.x0").items()}
+    spec, spec_raw = None, {}
+    own = s.get("import")
+    if own is not None or import_defaults:
+        from .data import is_canonical
+        from .data.importer import parse_import_spec
+
+        if own is not None and not isinstance(own, Mapping):
+            raise ConfigError(f"{path}.import: expected a mapping (the import spec), got {type(own).__name__}")
+        if "measured" in s and own is not None:
+            raise ConfigError(f"{path}.import: a manifest dataset is read by its manifest entry, not imported")
+        if file is not None and (own is not None or not is_canonical(file)):
+            # data.import holds defaults for every raw file; the entry's own keys win
+            spec_raw = {**(import_defaults or {}), **(own or {})}
+            spec = parse_import_spec(spec_raw, f"{path}.import")
+    resample, max_gap, gaps = (None, None, "refuse")
+    if "resample" in s:
+        resample, max_gap, gaps = _parse_resample(s["resample"], f"{path}.resample")
+        if spec is not None and spec.resample is not None:
+            raise ConfigError(f"{path}.resample: the grid is also given in {path}.import.resample; keep one")
+    cont = None
+    if "continue_from" in s:
+        cont = _str(s["continue_from"], f"{path}.continue_from")
+        if x0:
+            raise ConfigError(f"{path}.continue_from: the initial state is carried from {cont!r}; remove {path}.x0")
     return DataSource(
         path=file,
         measured=_str(s["measured"], f"{path}.measured") if "measured" in s else None,
         name=_str(s["name"], f"{path}.name") if "name" in s else None,
         columns=_parse_columns(s.get("columns"), f"{path}.columns"),
         window=window,
-        resample=_number(s["resample"], f"{path}.resample", positive=True) if "resample" in s else None,
+        resample=resample,
         x0=x0,
+        import_spec=spec,
+        import_raw=dict(spec_raw),
+        max_gap=max_gap,
+        gaps=gaps,
+        inputs=_parse_constants(s.get("inputs"), f"{path}.inputs"),
+        continue_from=cont,
     )
 
 
 def _parse_data(v: Any, base: Path) -> DataConfig:
     d = _mapping(v, "data")
-    _keys(d, ("train", "validation", "test", "outputs", "columns"), "data")
+    _keys(d, ("train", "validation", "test", "outputs", "columns", "inputs", "import"), "data")
+    defaults = d.get("import")
+    if defaults is not None and not isinstance(defaults, Mapping):
+        raise ConfigError(f"data.import: expected a mapping (import defaults for every raw file), got {defaults!r}")
 
     def split(key: str) -> tuple[DataSource, ...]:
         items = d.get(key, [])
@@ -384,17 +471,20 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
             items = [items]
         if not isinstance(items, list):
             raise ConfigError(f"data.{key}: expected a list of datasets")
-        return tuple(_parse_source(x, f"data.{key}[{i}]", base) for i, x in enumerate(items))
+        return tuple(_parse_source(x, f"data.{key}[{i}]", base, defaults) for i, x in enumerate(items))
 
     train = split("train")
     if not train:
         raise ConfigError("data.train: at least one training dataset is needed")
+    if train[0].continue_from == "previous":
+        raise ConfigError("data.train[0].continue_from: the first experiment has no previous one")
     return DataConfig(
         train=train,
         validation=split("validation"),
         test=split("test"),
         outputs=_str_list(d["outputs"], "data.outputs") if "outputs" in d else (),
         columns=_parse_columns(d.get("columns"), "data.columns"),
+        inputs=_parse_constants(d.get("inputs"), "data.inputs"),
     )
 
 

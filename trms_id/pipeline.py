@@ -81,70 +81,177 @@ def per_experiment_names(params: ParameterSet, overrides: Mapping[str, Parameter
 
 # --- data ----------------------------------------------------------------------------------
 
-def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str) -> Dataset:
-    """Read one configured dataset and map its columns to model signals in SI units.
-
-    ``needed`` maps each model signal to the model's unit for it; a column whose recorded unit
-    converts to a different SI unit (metres where the model wants radians) is a DataError.
-    """
-    if src.path is not None:
-        raw = read_dataset(src.path)
-    else:
+def _read_raw_source(src: DataSource, hold: set[str], where: str) -> list[Dataset]:
+    """The recorded columns of one data entry in SI units, time as recorded (not yet checked uniform)."""
+    if src.measured is not None:
         from .data.measured import load_measured  # only configs with measured data need the manifest
 
-        raw = load_measured(src.measured)
+        return [load_measured(src.measured)]
+    if src.import_spec is not None:
+        from .data.importer import import_recording
+
+        # the importer resamples only when the spec itself names a grid; the entry's resample runs below
+        res = import_recording(src.path, src.import_spec, name=src.label, hold=hold, where=f"{where}.import",
+                               validate=False)
+        return list(res.datasets)
+    # a jittered canonical record is read as it is when a grid to resample it to is given
+    return [read_dataset(src.path, uniform=src.resample is None)]
+
+
+def _constant_inputs(constants: Mapping, needed: Mapping[str, str], inputs: Sequence[str], where: str) -> dict:
+    """Constant input values in the model's units; an unknown input or an incompatible unit names the field."""
+    out = {}
+    for name, c in constants.items():
+        if name not in inputs:
+            raise ConfigError(f"{where}.{name}: not an input of the model (inputs: {', '.join(inputs) or 'none'})")
+        value = c.value
+        if c.unit is not None:
+            si, factor = to_si(c.unit, f"{where}.{name}.unit")
+            model_unit = needed[name]
+            if model_unit in known_units() and to_si(model_unit)[0] != si:
+                raise ConfigError(f"{where}.{name}.unit: {c.unit!r} is not a unit of {name!r} ({model_unit})")
+            value = value * factor / (to_si(model_unit)[1] if model_unit in known_units() else 1.0)
+        out[name] = float(value)
+    return out
+
+
+def load_segments(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str,
+                  inputs: Sequence[str] = (), constants: Mapping | None = None) -> list[Dataset]:
+    """Read one configured data entry as model signals in SI units on a uniform grid.
+
+    Parameters
+    ----------
+    src : DataSource
+    defaults : mapping signal → ColumnMap
+        ``data.columns`` (the entry's own ``columns`` win).
+    needed : mapping signal → unit
+        Each model signal to read with the model's unit for it.
+    where : str
+        The config path of the entry, for messages.
+    inputs : sequence of str
+        Which of ``needed`` are model inputs: resampled by zero-order hold (outputs are interpolated).
+    constants : mapping input → ConstantInput, optional
+        ``data.inputs``; the entry's ``inputs`` win. A constant input needs no column.
+
+    Returns
+    -------
+    list of Dataset
+        One per gap-free segment (one unless the record has gaps and ``gaps: split``); a record split
+        in several is named ``<label>_seg<k>``.
+
+    A column whose recorded unit converts to a different SI unit (metres where the model wants
+    radians) is a DataError. Time is checked uniform only after resampling: a jittered record with a
+    ``resample`` grid is accepted, one without is refused naming ``<where>.resample``.
+    """
+    from .data.timegrid import ResampleSpec, is_uniform, regularize
+
+    const = _constant_inputs({**(constants or {}), **src.inputs}, needed, tuple(inputs),
+                             f"{where}.inputs" if src.inputs else "data.inputs")
     mapping = {**defaults, **src.columns}
     unknown = [k for k in src.columns if k not in needed]
     if unknown:
         raise ConfigError(f"{where}.columns.{unknown[0]}: not an input or measured output of the model "
                           f"(signals: {', '.join(needed)})")
-    signals: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    for name in needed:
-        cm = mapping.get(name, ColumnMap(column=name))
-        if cm.column not in raw.signals:
-            raise DataError(f"{where}: dataset {raw.name} has no column {cm.column!r} for signal {name!r} "
-                            f"(columns: {', '.join(raw.names)})")
-        values = raw[cm.column] * cm.scale + cm.offset
-        recorded = cm.unit or raw.units.get(cm.column)
-        if recorded is not None:
-            si_unit, factor = to_si(recorded, f"{where}.columns.{name}.unit")
-            if cm.derivative is not None:  # d/dt of the column: rad -> rad/s, m -> m/s
-                si_unit = derivative_unit(si_unit)
-            model_unit = needed[name]
-            if model_unit in known_units() and to_si(model_unit)[0] != si_unit:
-                raise DataError(f"{where}: column {cm.column!r} of {raw.name} is in {recorded!r} but model signal "
-                                f"{name!r} is in {model_unit!r}; set {where}.columns.{name}.unit")
-            values = values * factor
-            units[name] = si_unit
-        if cm.derivative is not None:
-            # on the full record, before window/resample, so the ends of a window get central differences too
-            values = differentiate(raw.t, values, cm.derivative, f"{where}.columns.{name}.derivative")
-        signals[name] = values
-    ds = Dataset(src.label, raw.t, signals, units, {**raw.meta, "source": str(src.path or src.measured)})
-    if src.window != (None, None):
-        try:
-            ds = ds.window(*src.window)
-        except DataError as exc:
-            raise DataError(f"{where}.window: {exc}") from None
-    if src.resample is not None:
-        ds = _resample(ds, src.resample, where)
-    return ds
+    clash = [k for k in src.columns if k in const]
+    if clash:
+        raise ConfigError(f"{where}.columns.{clash[0]}: the input is also set constant ({where}.inputs or "
+                          "data.inputs); give one")
+    hold_columns = {mapping.get(n, ColumnMap(column=n)).column for n in inputs} | set(inputs)
+    raws = _read_raw_source(src, hold_columns, where)
+    out: list[Dataset] = []
+    for raw in raws:
+        signals: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        derivatives = {}
+        for name in needed:
+            if name in const:
+                continue
+            cm = mapping.get(name, ColumnMap(column=name))
+            if cm.column not in raw.signals:
+                hint = (f"; or set it constant ({where}.inputs: {{{name}: 0.0}})" if name in inputs else "")
+                raise DataError(f"{where}: dataset {raw.name} has no column {cm.column!r} for signal {name!r} "
+                                f"(columns: {', '.join(raw.names)}){hint}")
+            values = raw[cm.column] * cm.scale + cm.offset
+            recorded = cm.unit or raw.units.get(cm.column)
+            if recorded is not None:
+                si_unit, factor = to_si(recorded, f"{where}.columns.{name}.unit")
+                if cm.derivative is not None:  # d/dt of the column: rad -> rad/s, m -> m/s
+                    si_unit = derivative_unit(si_unit)
+                model_unit = needed[name]
+                if model_unit in known_units() and to_si(model_unit)[0] != si_unit:
+                    raise DataError(f"{where}: column {cm.column!r} of {raw.name} is in {recorded!r} but model "
+                                    f"signal {name!r} is in {model_unit!r}; set {where}.columns.{name}.unit")
+                values = values * factor
+                units[name] = si_unit
+            if cm.derivative is not None:
+                derivatives[name] = cm.derivative
+            signals[name] = values
+        meta = {**raw.meta, "source": str(src.path or src.measured)}
+        if const:
+            meta["constant_inputs"] = dict(const)
+        label = raw.name if (src.import_spec is not None and raw.name.startswith(src.label)) else src.label
+        pieces: list[tuple[np.ndarray, dict]]
+        if is_uniform(raw.t):
+            pieces = [(raw.t, signals)]
+        else:
+            # jittered or gapped time: onto the grid first (derivatives need it), window after
+            if src.resample is None:
+                from .data.timegrid import describe_time
+
+                rep = describe_time(raw.t, f"{where}: dataset {raw.name}")
+                raise DataError(f"{where}: dataset {raw.name}: time is not uniform ({rep.summary()}); set "
+                                f"{where}.resample to the grid step (s) to resample it (inputs by zero-order hold, "
+                                "outputs interpolated)")
+            spec = ResampleSpec(src.resample, src.max_gap, src.gaps)
+            try:
+                pieces, rep = regularize(raw.t, signals, spec, hold=inputs, where=f"{where}: dataset {raw.name}")
+            except DataError as exc:
+                raise DataError(f"{where}.resample: {exc}") from None
+            meta["time_base_resampled"] = rep.to_dict()
+        for k, (t, sig) in enumerate(pieces):
+            name = label if len(pieces) == 1 else f"{label}_seg{k + 1}"
+            sig = dict(sig)
+            for sname, dspec in derivatives.items():
+                # on the full record (or segment), before window/resample, so window ends get central differences
+                sig[sname] = differentiate(t, sig[sname], dspec, f"{where}.columns.{sname}.derivative")
+            ds = Dataset(name, t, sig, units, {**meta, **({"segment": k + 1} if len(pieces) > 1 else {})})
+            if src.window != (None, None):
+                try:
+                    ds = ds.window(*src.window)
+                except DataError as exc:
+                    raise DataError(f"{where}.window: {exc}") from None
+            if src.resample is not None and is_uniform(raw.t):
+                ds = _resample(ds, src.resample, where, hold=inputs)
+            if const:
+                ds = ds.with_signals({n: np.full(ds.n, v) for n, v in const.items()},
+                                     {n: to_si(needed[n])[0] if needed[n] in known_units() else needed[n]
+                                      for n in const})
+            from .data import validate_dataset
+
+            out.append(validate_dataset(ds, source=f"{where} ({ds.name})"))
+    return out
 
 
-def _resample(ds: Dataset, dt: float, where: str) -> Dataset:
-    """Resample to step ``dt``: decimation when dt is a multiple of the recorded step, else linear interpolation."""
-    ratio = dt / ds.dt
-    if ratio < 1 - 1e-9:
+def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str,
+                inputs: Sequence[str] = (), constants: Mapping | None = None) -> Dataset:
+    """Like :func:`load_segments` for an entry that gives one dataset (a DataError when it splits)."""
+    segs = load_segments(src, defaults, needed, where, inputs, constants)
+    if len(segs) != 1:
+        raise DataError(f"{where}: the record splits into {len(segs)} segments at its gaps; "
+                        "use load_segments")
+    return segs[0]
+
+
+def _resample(ds: Dataset, dt: float, where: str, hold: Sequence[str] = ()) -> Dataset:
+    """Resample a uniform record to step ``dt``: decimation when dt is a multiple of the recorded step,
+    else zero-order hold for the ``hold`` signals (inputs) and linear interpolation for the rest."""
+    from .data.timegrid import ResampleSpec, regularize
+
+    if dt / ds.dt < 1 - 1e-9:
         raise ConfigError(f"{where}.resample: {dt:g} s is finer than the recorded step {ds.dt:g} s")
-    k = round(ratio)
-    if abs(ratio - k) < 1e-6:
-        idx = np.arange(0, ds.n, k)
-        return Dataset(ds.name, ds.t[idx], {n: v[idx] for n, v in ds.signals.items()}, ds.units,
-                       {**ds.meta, "resampled": dt})
-    t = np.arange(ds.t[0], ds.t[-1] + 1e-12, dt)
-    return Dataset(ds.name, t, {n: np.interp(t, ds.t, v) for n, v in ds.signals.items()}, ds.units,
-                   {**ds.meta, "resampled": dt})
+    segments, _ = regularize(ds.t, ds.signals, ResampleSpec(dt), hold=hold, where=where)
+    t, sig = segments[0]  # a uniform record has no gaps
+    return Dataset(ds.name, t, sig, ds.units, {**ds.meta, "resampled": dt})
 
 
 def measured_outputs(cfg: FitConfig, model: Model) -> tuple[str, ...]:
@@ -195,19 +302,101 @@ def initial_state_spec(cfg: FitConfig, model: Model, ds: Dataset, src: DataSourc
     return x0, tuple(free)
 
 
+@dataclass(frozen=True)
+class Continuation:
+    """Experiment ``name`` starts in the state experiment ``previous`` ended in.
+
+    ``step``: True when ``name``'s first sample is one sample time after ``previous``'s last on the same
+    clock (the state is advanced over that step with ``previous``'s last input, as in the unsplit
+    record); False when it is the same instant (``name``'s clock restarts, or the records overlap by one
+    sample).
+    """
+
+    name: str
+    previous: str
+    step: bool
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "previous": self.previous, "step": self.step}
+
+
 @dataclass
 class LoadedData:
-    """Datasets and estimation experiments for every split."""
+    """Datasets and estimation experiments for every split.
+
+    ``continuations`` maps a held-out experiment to the experiment whose final state starts it;
+    ``joined`` maps each training record that was fitted as part of a joined experiment (a chain of
+    ``continue_from``) to (joined experiment name, index of the record's last sample in it).
+    """
 
     datasets: dict[str, list[Dataset]] = field(default_factory=dict)
     experiments: dict[str, list] = field(default_factory=dict)
+    continuations: dict[str, Continuation] = field(default_factory=dict)
+    joined: dict[str, tuple[str, int]] = field(default_factory=dict)
+
+
+def _continuation(name: str, prev, exp, where: str) -> Continuation:
+    """How experiment ``exp`` continues ``prev`` in time; anything but the next sample or the same instant
+    is a ConfigError (continuing across a gap would need the inputs applied in it)."""
+    h = float(np.median(np.diff(exp.t)))
+    gap = float(exp.t[0] - prev.t[-1])
+    if abs(gap - h) <= 1e-6 * h:
+        return Continuation(name, prev.name, True)
+    if gap <= 1e-9 * h:
+        return Continuation(name, prev.name, False)
+    raise ConfigError(f"{where}.continue_from: {name} starts {gap:.6g} s after the end of {prev.name} (t = "
+                      f"{prev.t[-1]:.9g} s); it must start one sample ({h:.6g} s) later on the same clock, or at "
+                      "the same instant (its own clock restarting); the inputs in between are unknown")
+
+
+def _join(chain: list, conts: list[Continuation]):
+    """One experiment from a chain of training experiments that continue one another (exact: the joined
+    multiple-shooting problem has the continuity of the state at each junction as a constraint).
+
+    At a same-instant junction the two records share a sample: its input is the later record's
+    (the earlier one's last input is never applied), its output the mean of the two measurements.
+    """
+    from .estimation import Experiment
+
+    first = chain[0]
+    h = float(np.median(np.diff(first.t)))
+    t, u, y = [first.t], [first.u], [first.y]
+    ends = [first.t.size - 1]
+    for exp, c in zip(chain[1:], conts):
+        if abs(float(np.median(np.diff(exp.t))) - h) > 1e-6 * h:
+            raise ConfigError(f"continue_from: {exp.name} has sample time {np.median(np.diff(exp.t)):.6g} s, "
+                              f"{chain[0].name} {h:.6g} s; training records joined by continue_from need one")
+        end = t[-1][-1]
+        if c.step:
+            t.append(end + h * np.arange(1, exp.t.size + 1))
+            u.append(exp.u)
+            y.append(exp.y)
+        else:
+            t.append(end + h * np.arange(1, exp.t.size))
+            u[-1] = np.vstack([u[-1][:-1], exp.u[:1]])
+            y[-1] = np.vstack([y[-1][:-1], 0.5 * (y[-1][-1:] + exp.y[:1])])
+            u.append(exp.u[1:])
+            y.append(exp.y[1:])
+        ends.append(ends[-1] + t[-1].size)
+    joined = Experiment(name="+".join(e.name for e in chain), t=np.concatenate(t), u=np.vstack(u), y=np.vstack(y),
+                        outputs=first.outputs, x0=first.x0, x0_free=first.x0_free)
+    return joined, ends
 
 
 def load_data(cfg: FitConfig, model: Model) -> LoadedData:
+    """Every configured data entry as estimation experiments, split by split.
+
+    Entries with ``continue_from`` start in the state their predecessor (the entry before, in the
+    order train, validation, test, or the experiment named) ended in: training chains are joined into
+    one experiment (so the fit constrains the state to be continuous across each junction); a held-out
+    experiment is recorded in ``continuations`` and :func:`evaluate` starts its free run from the end of
+    its predecessor's free run.
+    """
     from .estimation import Experiment
 
     outputs = measured_outputs(cfg, model)
-    needed = {n: model.signal(n).unit for n in tuple(model.input_names) + outputs}
+    inputs = tuple(model.input_names)
+    needed = {n: model.signal(n).unit for n in inputs + outputs}
     unknown = [k for k in cfg.data.columns if k not in needed]
     if unknown:
         raise ConfigError(f"data.columns.{unknown[0]}: not an input or measured output of the model "
@@ -217,18 +406,104 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
         if bad:
             raise ConfigError(f"estimation.{key}.{bad[0]}: not a measured output (outputs: {', '.join(outputs)})")
     loaded = LoadedData()
+    order: list[tuple[str, object, DataSource, str]] = []  # (split, experiment, source, where) in config order
     for split, sources in cfg.data.splits().items():
         loaded.datasets[split] = []
         loaded.experiments[split] = []
         for i, src in enumerate(sources):
             where = f"data.{split}[{i}]"
-            ds = load_source(src, cfg.data.columns, needed, where)
-            x0, free = initial_state_spec(cfg, model, ds, src, outputs)
-            exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
-                             outputs=outputs, x0=x0, x0_free=free)
-            loaded.datasets[split].append(ds)
-            loaded.experiments[split].append(exp)
+            for ds in load_segments(src, cfg.data.columns, needed, where, inputs, cfg.data.inputs):
+                x0, free = initial_state_spec(cfg, model, ds, src, outputs)
+                if src.continue_from is not None:
+                    free = ()  # carried from the predecessor, not estimated
+                exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
+                                 outputs=outputs, x0=x0, x0_free=free)
+                loaded.datasets[split].append(ds)
+                loaded.experiments[split].append(exp)
+                order.append((split, exp, src, where))
+    names = [e.name for _, e, _, _ in order]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup and any(src.continue_from not in (None, "previous") for _, _, src, _ in order):
+        raise ConfigError(f"data: two experiments are called {dup[0]!r}; give each a name to continue from")
+    # resolve continue_from in config order
+    prev_of: dict[str, Continuation] = {}
+    for k, (split, exp, src, where) in enumerate(order):
+        if src.continue_from is None:
+            continue
+        if src.continue_from == "previous":
+            if k == 0:
+                raise ConfigError(f"{where}.continue_from: the first experiment has no previous one")
+            prev = order[k - 1][1]
+        else:
+            earlier = [e for _, e, _, _ in order[:k] if e.name == src.continue_from]
+            if not earlier:
+                later = src.continue_from in names
+                raise ConfigError(f"{where}.continue_from: {src.continue_from!r} is "
+                                  + ("not an earlier experiment (an experiment continues one listed before it, "
+                                     "in the order train, validation, test)" if later else
+                                     f"not an experiment of this config (experiments: {', '.join(names)})"))
+            prev = earlier[-1]
+        prev_of[exp.name] = _continuation(exp.name, prev, exp, where)
+    split_of = {e.name: split for split, e, _, _ in order}
+    succ: dict[str, str] = {}
+    for name, c in prev_of.items():
+        if split_of[name] != "train":
+            loaded.continuations[name] = c  # held out: started from the predecessor's free run
+        elif split_of[c.previous] != "train":  # pragma: no cover - config order puts train first
+            raise ConfigError(f"continue_from: training experiment {name} cannot continue held-out "
+                              f"experiment {c.previous}")
+        elif c.previous in succ:
+            raise ConfigError(f"continue_from: both {succ[c.previous]} and {name} continue {c.previous}")
+        else:
+            succ[c.previous] = name
+    # join training chains: a training experiment continuing a training experiment is fitted with it
+    train = loaded.experiments.get("train", [])
+    if succ:
+        heads = [e for e in train if not (e.name in prev_of and split_of[e.name] == "train")]
+        by_name = {e.name: e for e in train}
+        new_train = []
+        for head in heads:
+            chain, conts = [head], []
+            while chain[-1].name in succ:
+                nxt = succ[chain[-1].name]
+                chain.append(by_name[nxt])
+                conts.append(prev_of[nxt])
+            if len(chain) == 1:
+                new_train.append(head)
+                continue
+            joined, ends = _join(chain, conts)
+            for e, end in zip(chain, ends):
+                loaded.joined[e.name] = (joined.name, end)
+            new_train.append(joined)
+            log.info("training experiments %s joined by continue_from into %s", ", ".join(e.name for e in chain),
+                     joined.name)
+        loaded.experiments["train"] = new_train
     return loaded
+
+
+def continued_initial_state(model: Model, params: ParameterSet, loaded: LoadedData, name: str,
+                            runs: Mapping[str, object], integrator: IntegratorOptions | None = None) -> dict[str, float]:
+    """Initial state of held-out experiment ``name`` carried from its predecessor's free run.
+
+    ``runs`` maps experiment names to their free runs (Simulation) as computed so far, in config order;
+    a predecessor fitted as part of a joined training experiment is looked up there at its last sample.
+    With ``Continuation.step`` the state is advanced one sample with the predecessor's last input.
+    """
+    from .simulation import simulate
+
+    c = loaded.continuations[name]
+    run_name, index = loaded.joined.get(c.previous, (c.previous, -1))
+    if run_name not in runs:
+        raise ConfigError(f"continue_from: the free run of {c.previous} (which {name} continues) is not available")
+    sim = runs[run_name]
+    x_end = np.asarray(sim.x[index], dtype=float)
+    if not c.step:
+        return dict(zip(model.state_names, map(float, x_end)))
+    h = float(np.median(np.diff(sim.t)))
+    u_last = np.asarray(sim.u[index], dtype=float).reshape(1, -1)
+    step = simulate(model, np.array([0.0, h]), np.vstack([u_last, u_last]),
+                    params.value_dict(), dict(zip(model.state_names, map(float, x_end))), integrator)
+    return dict(zip(model.state_names, map(float, step.x[-1])))
 
 
 # --- estimation ------------------------------------------------------------------------------
@@ -278,6 +553,7 @@ def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None
 
     fits = {e.name: e for e in result.experiments} if result is not None else {}
     out: dict = {}
+    runs: dict = {}  # free runs so far, for experiments that continue one (continue_from)
     for split in SPLITS:
         out[split] = {}
         for exp in loaded.experiments.get(split, []):
@@ -287,6 +563,9 @@ def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None
                 x0, source, sim = dict(fit.x0), "fitted", fit.free_run  # the estimator's own free run
                 if fit.parameters:
                     p_exp = params.with_values({k: e.value for k, e in fit.parameters.items()})
+            elif exp.name in getattr(loaded, "continuations", {}):
+                x0 = continued_initial_state(model, params, loaded, exp.name, runs, integrator)
+                source = f"continued from {loaded.continuations[exp.name].previous}"
             elif estimate_x0 and (per_experiment or exp.free_states(model)):
                 held = _fit_held_out(model, params, exp, integrator, options, per_experiment)
                 if held is not None:
@@ -294,6 +573,7 @@ def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None
                     source = "estimated"
             if sim is None:
                 sim = free_run(model, exp, p_exp, x0, integrator)
+            runs[exp.name] = sim
             y_sim = np.column_stack([sim[o] for o in exp.outputs])
             out[split][exp.name] = {"metrics": metrics(exp.y, y_sim, exp.outputs), "t": exp.t,
                                     "y": exp.y, "y_sim": y_sim, "outputs": exp.outputs,
@@ -382,6 +662,15 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
             d["resample"] = s.resample
         if s.x0:
             d["x0"] = dict(s.x0)
+        if s.max_gap is not None or s.gaps != "refuse":
+            d["resample"] = {"dt": s.resample, **({"max_gap": s.max_gap} if s.max_gap is not None else {}),
+                             "gaps": s.gaps}
+        if s.import_raw:
+            d["import"] = dict(s.import_raw)
+        if s.inputs:
+            d["inputs"] = {k: c.to_config() for k, c in s.inputs.items()}
+        if s.continue_from:
+            d["continue_from"] = s.continue_from
         return d
 
     def bound(v: float):
@@ -392,6 +681,8 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
         data["outputs"] = list(cfg.data.outputs)
     if cfg.data.columns:
         data["columns"] = {k: _column_dict(c) for k, c in cfg.data.columns.items()}
+    if cfg.data.inputs:
+        data["inputs"] = {k: c.to_config() for k, c in cfg.data.inputs.items()}
     e = cfg.estimation
     return {
         "name": cfg.name,
@@ -453,35 +744,76 @@ def compare_runs(folders: Sequence[str | Path], data_files: Sequence[str | Path]
                  labels: Sequence[str] | None = None) -> tuple[dict, dict]:
     """Free-run MSE of each fitted run on the same data.
 
-    Returns ``(table, details)`` where ``table[label][output]`` is the MSE averaged over the
-    evaluation experiments and ``details[label][experiment][output]`` the per-experiment metrics.
+    Each run is labelled with its config ``name`` (``labels`` overrides); runs whose config names
+    coincide are told apart by their run folder names. Returns ``(table, details)`` where
+    ``table[label][output]`` is the MSE averaged over the evaluation experiments and
+    ``details[label][experiment][output]`` the per-experiment metrics.
     """
     runs = [load_run(f) for f in folders]
     if labels and len(labels) != len(runs):
         raise ConfigError(f"--labels: {len(labels)} labels for {len(runs)} runs")
-    names = list(labels) if labels else _unique_labels([r.model.name for r in runs])
+    if labels and len(set(labels)) != len(labels):
+        dup = next(x for x in labels if list(labels).count(x) > 1)
+        raise ConfigError(f"--labels: label {dup!r} is given twice")
+    names = list(labels) if labels else run_labels(runs)
     table: dict = {}
     details: dict = {}
     for label, run in zip(names, runs):
+        # Same integrator and weights as the run's own fit, so the comparison re-simulates what was fitted.
+        opts = estimation_options(run.config)
+        per = per_experiment_names(run.parameters, run.config.parameters)
         if data_files:
             sources = tuple(DataSource(path=Path(f).resolve()) for f in data_files)
         else:
             splits = run.config.data
             sources = splits.validation + splits.test or splits.train
-        cfg = replace(run.config, data=replace(run.config.data, train=sources, validation=(), test=()))
-        loaded = load_data(cfg, run.model)
-        # Same integrator and weights as the run's own fit, so the comparison re-simulates what was fitted.
-        opts = estimation_options(run.config)
-        ev = evaluate(run.model, run.parameters, LoadedData(loaded.datasets, {"test": loaded.experiments["train"]}),
-                      None, opts.integrator, opts, per_experiment_names(run.parameters, run.config.parameters))
-        per: dict[str, list[float]] = {}
+        if not data_files and any(s.continue_from for s in sources):
+            # held-out records that continue a training record: simulate the training records from their
+            # fitted initial states (result.json) to reach the states the held-out ones start from
+            loaded = load_data(run.config, run.model)
+            ev = evaluate(run.model, run.parameters, loaded, _FittedStates(run.folder, loaded), opts.integrator,
+                          opts, per)
+            recs = {**ev["validation"], **ev["test"]} or ev["train"]
+        else:
+            cfg = replace(run.config, data=replace(run.config.data, train=tuple(replace(s, continue_from=None)
+                                                                                 for s in sources),
+                                                   validation=(), test=()))
+            loaded = load_data(cfg, run.model)
+            ev = evaluate(run.model, run.parameters,
+                          LoadedData(loaded.datasets, {"test": loaded.experiments["train"]}), None,
+                          opts.integrator, opts, per)
+            recs = ev["test"]
+        mse: dict[str, list[float]] = {}
         details[label] = {}
-        for name, rec in ev["test"].items():
+        for name, rec in recs.items():
             details[label][name] = rec["metrics"]
             for o, m in rec["metrics"].items():
-                per.setdefault(o, []).append(m["mse"])
-        table[label] = {o: float(np.mean(v)) for o, v in per.items()}
+                mse.setdefault(o, []).append(m["mse"])
+        table[label] = {o: float(np.mean(v)) for o, v in mse.items()}
     return table, details
+
+
+class _FittedStates:
+    """The training initial states of a finished run (result.json), shaped like an EstimationResult for
+    :func:`evaluate`: each training experiment is re-simulated from its fitted initial state."""
+
+    def __init__(self, folder: Path, loaded: LoadedData) -> None:
+        import json
+        from types import SimpleNamespace
+
+        doc = json.loads((Path(folder) / "result.json").read_text(encoding="utf-8"))
+        states = doc.get("initial_states") or {}
+        self.experiments = [SimpleNamespace(name=e.name, x0=states[e.name], free_run=None, parameters={})
+                            for e in loaded.experiments.get("train", []) if e.name in states]
+
+
+def run_labels(runs: Sequence[FittedRun]) -> list[str]:
+    """One label per run: its config name; runs sharing a name are told apart by their run folder."""
+    names = [r.config.name for r in runs]
+    out = []
+    for r, n in zip(runs, names):
+        out.append(f"{n} ({r.folder.name})" if names.count(n) > 1 and r.folder.name != n else n)
+    return _unique_labels(out)
 
 
 def _unique_labels(names: list[str]) -> list[str]:

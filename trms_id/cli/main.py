@@ -12,7 +12,7 @@ from ..errors import TrmsIdError
 EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE = 0, 1, 2
 
 # Commands implemented outside trms_id.cli.commands (one module per larger feature).
-_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "bench-discovery": "discover"}
+_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "bench-discovery": "discover", "import": "data"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,7 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--data", nargs="*", help="dataset files to evaluate on (default: each run's validation "
                    "and test data, else its training data)")
     c.add_argument("--out", help="folder for comparison.md/.csv/.tex (default: ./runs/compare)")
-    c.add_argument("--labels", nargs="*", help="column labels, one per run (default: model names)")
+    c.add_argument("--labels", "--label", nargs="*", help="column labels, one per run (default: each run's "
+                   "config name; runs sharing one are told apart by their folder names)")
 
     r = sub.add_parser("regress", help="refit reference configs and compare identified parameters with golden JSON")
     r.add_argument("configs", nargs="*", help="fit configs (default: every golden file's recorded config)")
@@ -78,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     bd.add_argument("--quick", action="store_true", help="reduced version: s = 10, one seed")
     bd.add_argument("--out", help="output stem (default experiments/results/bench_discovery[_2dof|_gyro]); "
                                   "with --suite all, _<suite> is appended")
+
+    from .data import add_import_parser
+
+    add_import_parser(sub)
 
     d = sub.add_parser("datasets", help="list the measured-data manifest, or fetch a dataset")
     d.add_argument("action", nargs="?", choices=["list", "fetch"], default="list")
