@@ -18,7 +18,7 @@ import scipy.io
 import yaml
 
 import trms_id
-from trms_id import measured as M
+from trms_id.data import measured as M
 from trms_id.errors import DataError
 
 MANIFEST = M.load_manifest()
@@ -351,7 +351,7 @@ def test_env_override_and_default_data_dir(tmp_path, monkeypatch):
     assert M.data_dir() == tmp_path.resolve()
     assert set(M.dataset_status().values()) == {"missing"}
     with pytest.raises(DataError, match=re.escape(f"file {tmp_path.resolve()}") + r".* is missing .*set "
-                                        rf"{M.DATA_ENV} or run trms_id\.measured\.fetch\('emps_training'\)"):
+                                        rf"{M.DATA_ENV} or run trms_id\.data\.measured\.fetch\('emps_training'\)"):
         M.load_measured("emps_training")
     if STATUS["heli2dof_yaw_may17"] == "present":
         _copy_heli(tmp_path)

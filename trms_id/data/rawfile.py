@@ -175,13 +175,9 @@ def read_text_table(path: Path, layout: CsvLayout) -> RawTable:
     if layout.data_row is not None:
         data_line = layout.data_row
     else:
-        # the first line after which every sniffed line is numeric
-        data_line = None
-        for j in range(len(rows) - 1, -1, -1):
-            if _numeric_row(rows[j][1], decimal):
-                data_line = rows[j][0]
-            else:
-                break
+        # header, units and title lines come first; the data start at the first numeric line (a bad cell
+        # further down is then reported by the full parse, naming its line)
+        data_line = next((n for n, f in rows if _numeric_row(f, decimal)), None)
         if data_line is None:
             raise DataError(f"{path}: no numeric data rows found (delimiter {_NAMED.get(delimiter, delimiter)!r}, "
                             f"decimal {decimal!r}); give the layout (delimiter, data_row)")

@@ -179,8 +179,8 @@ def regularize(t: np.ndarray, signals: Mapping[str, np.ndarray], spec: ResampleS
     ratio = spec.dt / median
     k = round(ratio)
     decimate = uniform and k >= 1 and abs(ratio - k) < 1e-6
-    if ratio < 1 - 1e-9:
-        # a finer grid invents samples; the record's own step is the finest honest grid
+    if (uniform and ratio < 1 - 1e-9) or ratio < 0.5:
+        # a finer grid invents samples; a jittered record's nominal step may sit a little below its median step
         raise DataError(f"{where}: resample step {spec.dt:g} s is finer than the recorded step {median:g} s")
     for a, b in zip(bounds[:-1], bounds[1:]):
         ts = t[a:b]
