@@ -487,11 +487,26 @@ def _fast_columns(data: bytes, start: int, header: list[str]) -> list[np.ndarray
         col = table.column(name)
         if col.null_count:
             return None
-        # one chunk → zero-copy view; several → one concatenation per column, freed chunk by chunk
-        arr = col.chunk(0).to_numpy(zero_copy_only=False) if col.num_chunks == 1 else \
-            np.concatenate([c.to_numpy(zero_copy_only=False) for c in col.chunks])
-        out.append(np.ascontiguousarray(arr, dtype=float))
+        out.append(_column_array(col))
     return out
+
+
+def _column_array(col) -> np.ndarray:
+    """A float64 numpy array of a null-free pyarrow column: zero-copy views of its chunks, joined once.
+
+    The data buffer is read directly: ``Array.to_numpy`` imports pandas, which alone costs more than
+    the read.
+    """
+    import pyarrow as pa
+
+    if not pa.types.is_float64(col.type):
+        col = col.cast(pa.float64())
+    chunks = [np.frombuffer(c.buffers()[1], dtype=np.float64, count=len(c), offset=c.offset * 8)
+              for c in col.chunks if len(c)]
+    if not chunks:
+        return np.zeros(0)
+    # owned and writeable, independent of the Arrow buffers (which are freed with the table)
+    return np.concatenate(chunks) if len(chunks) > 1 else chunks[0].copy()
 
 
 def _diagnose_csv(path: Path, data: bytes, header: list[str]) -> list[np.ndarray]:
@@ -550,5 +565,5 @@ def _read_parquet(path: Path) -> tuple[list[str], list[np.ndarray]]:
         if col.null_count:
             k = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
             raise DataError(f"{path}: column {name!r}, {_row(k, False)}: value is missing (null)")
-        out.append(np.ascontiguousarray(col.to_numpy(), dtype=float))
+        out.append(_column_array(col))
     return header, out
