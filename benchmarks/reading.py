@@ -4,7 +4,7 @@
     python benchmarks/reading.py --rows 100000   # a quicker look
 
 Each reader runs in a fresh subprocess so its peak resident memory (ru_maxrss) is its own; the figure
-reported is the peak minus the interpreter's resident size before the read. The old reader is kept
+reported is the peak during the read minus the peak before it (after the imports). The old reader is kept
 here only (``_old_read_csv``, the text-splitting loop of trms_id before pyarrow) as the baseline.
 Timings on a shared machine are noisy: compare the ratio, not the seconds.
 """
@@ -53,6 +53,7 @@ import json, resource, sys, time
 from pathlib import Path
 sys.path.insert(0, {bench!r})
 import numpy, pyarrow, pyarrow.csv, pyarrow.parquet, trms_id.data, reading  # as the baseline interpreter
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 if {which!r} == "old":
     header, cols = reading._old_read_csv(Path({path!r}))
@@ -62,20 +63,16 @@ else:
     arrays = ds.t.nbytes + sum(v.nbytes for v in ds.signals.values())
 dt = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({{"seconds": dt, "peak_mb": peak / 1024, "arrays_mb": arrays / 2**20}}))
+print(json.dumps({{"seconds": dt, "peak_mb": peak / 1024, "extra_mb": (peak - before) / 1024,
+                  "arrays_mb": arrays / 2**20}}))
 """
 
 
 def _child(which: str, path: Path) -> dict:
+    """One read in a fresh interpreter; ``extra_mb`` is its peak resident memory above that before the read."""
     code = _CHILD.format(bench=str(HERE), which=which, path=str(path))
-    base = subprocess.run([sys.executable, "-c", "import resource, pyarrow, pyarrow.csv, pyarrow.parquet, numpy, "
-                           "trms_id.data, reading, json;"
-                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
-                          capture_output=True, text=True, check=True, cwd=HERE)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=HERE)
-    rec = json.loads(out.stdout)
-    rec["extra_mb"] = rec["peak_mb"] - int(base.stdout) / 1024  # above an interpreter with the same imports
-    return rec
+    return json.loads(out.stdout)
 
 
 def main(argv=None) -> int:
@@ -115,8 +112,8 @@ def main(argv=None) -> int:
            "speedup": runs["old"]["seconds"] / runs["new"]["seconds"],
            "command": f"python benchmarks/reading.py --rows {n} --repeats {args.repeats}"}
     lines = [f"# Reading a canonical dataset: {n:,} rows × {doc['columns']} columns ({size_mb:.0f} MB CSV)", "",
-             f"Command: `{doc['command']}` (fastest of {args.repeats}; memory = peak RSS above an interpreter "
-             "with the same imports).", "",
+             f"Command: `{doc['command']}` (fastest of {args.repeats}; memory = peak RSS during the read "
+             "above the peak before it).", "",
              "| reader | time (s) | extra memory (MB) | arrays (MB) |", "|---|---|---|---|"]
     for which, label in (("old", "hand-written (before)"), ("new", "pyarrow CSV (now)"), ("parquet", "Parquet")):
         r = runs[which]
