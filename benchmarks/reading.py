@@ -3,7 +3,7 @@
     python benchmarks/reading.py                 # 10^6 rows (≈ 90 MB), writes benchmarks/reading.json/.md
     python benchmarks/reading.py --rows 100000   # a quicker look
 
-Each reader runs in a fresh subprocess so its peak resident memory (ru_maxrss) is its own; the figure
+Each reader runs in a fresh subprocess so its peak resident memory (VmHWM) is its own; the figure
 reported is the peak during the read minus the peak before it (after the imports). The old reader is kept
 here only (``_old_read_csv``, the text-splitting loop of trms_id before pyarrow) as the baseline.
 Timings on a shared machine are noisy: compare the ratio, not the seconds.
@@ -49,11 +49,13 @@ def _old_read_csv(path: Path):
 
 
 _CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 from pathlib import Path
+def hwm():  # peak resident set of this process image, kB (ru_maxrss would carry the parent's over exec)
+    return next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM"))
 sys.path.insert(0, {bench!r})
 import numpy, pyarrow, pyarrow.csv, pyarrow.parquet, trms_id.data, reading  # as the baseline interpreter
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = hwm()
 t0 = time.perf_counter()
 if {which!r} == "old":
     header, cols = reading._old_read_csv(Path({path!r}))
@@ -62,7 +64,7 @@ else:
     ds = trms_id.data.read_dataset({path!r})
     arrays = ds.t.nbytes + sum(v.nbytes for v in ds.signals.values())
 dt = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak = hwm()
 print(json.dumps({{"seconds": dt, "peak_mb": peak / 1024, "extra_mb": (peak - before) / 1024,
                   "arrays_mb": arrays / 2**20}}))
 """
