@@ -189,7 +189,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
 
     def finish(verdict, base, first_base, iterations, accepted, ambiguous="", separating="", unexplained=False,
                dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None):
-        runner.close()  # finished workers report their peak memory to RUSAGE_CHILDREN
+        runner.close()
         nom = first_base
         return DiscoveryResult(
             verdict, spec, base.spec if base is not None else spec, nom.model if nom else model0,
@@ -200,7 +200,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             final_tests if final_tests is not None else (base.tests if base is not None else {}), unexplained,
             options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps), tuple(routes),
             tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
-            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(), detail)
+            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail)
 
     if not nominal_oc.usable:
         res = nominal_oc.result

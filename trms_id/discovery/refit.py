@@ -52,6 +52,7 @@ class FitOutcome:
     tests: Mapping[str, Any] = field(repr=False, default_factory=dict)
     error: str | None = None
     wall_time: float = 0.0
+    peak_mb: float = float("nan")  # peak resident memory of the process that ran the job (VmHWM), MiB
 
     @property
     def ok(self) -> bool:
@@ -72,10 +73,11 @@ def run_fit_job(job: FitJob) -> FitOutcome:
         res = estimate(model, job.splits["train"], job.start, job.options)
         ev = evaluate_splits(model, res.parameters, job.splits, res, job.options)
         tests = run_residual_tests(ev, "train", job.sigma, job.lags)
-        return FitOutcome(job.label, res, ev, tests, None, time.perf_counter() - t0)
+        return FitOutcome(job.label, res, ev, tests, None, time.perf_counter() - t0, _vm_hwm_mb())
     except Exception as exc:  # noqa: BLE001 - a refit that raises is that step failing, with its reason
         log.warning("%s failed: %s: %s", job.label, type(exc).__name__, exc)
-        return FitOutcome(job.label, error=f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - t0)
+        return FitOutcome(job.label, error=f"{type(exc).__name__}: {exc}", wall_time=time.perf_counter() - t0,
+                          peak_mb=_vm_hwm_mb())
 
 
 class FitRunner:
@@ -86,6 +88,7 @@ class FitRunner:
         self._pool: ProcessPoolExecutor | None = None
         self._pool_failed = False
         self.jobs_run = 0
+        self.worker_peak_mb = float("nan")  # largest peak memory a worker process reported
 
     def __enter__(self) -> "FitRunner":
         return self
@@ -116,7 +119,12 @@ class FitRunner:
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
             futures = [self._pool.submit(run_fit_job, j) for j in jobs]
-            return [f.result() for f in futures]
+            out = [f.result() for f in futures]
+            peaks = [o.peak_mb for o in out if math.isfinite(o.peak_mb)]
+            if peaks:
+                self.worker_peak_mb = max(peaks + ([self.worker_peak_mb] if math.isfinite(self.worker_peak_mb)
+                                                   else []))
+            return out
         except (BrokenProcessPool, OSError, pickle.PicklingError) as exc:
             log.warning("refit worker pool failed (%s); refitting in this process", exc)
             self._pool_failed = True
@@ -161,12 +169,31 @@ def null_start(nominal_params: ParameterSet, refit_params: ParameterSet) -> Para
     return P
 
 
-def peak_memory_mb() -> dict[str, float]:
-    """Peak resident memory of this process and of its (finished) worker processes, MiB (Linux ru_maxrss)."""
+def _vm_hwm_mb() -> float:
+    """Peak resident memory of this process (VmHWM of /proc/self/status), MiB; NaN where there is none.
+
+    (``ru_maxrss`` of a forked worker starts at the parent's peak, so it cannot tell the worker's own.)"""
     try:
-        import resource
-    except ImportError:  # pragma: no cover - not on POSIX
-        return {}
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    return {"process": own, "largest_worker": kids}
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def peak_memory_mb(runner: "FitRunner | None" = None) -> dict[str, float]:
+    """Peak resident memory, MiB: this process, and the largest a refit worker process reported."""
+    own = _vm_hwm_mb()
+    if not math.isfinite(own):
+        try:
+            import resource
+
+            own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        except ImportError:  # pragma: no cover - not on POSIX
+            own = float("nan")
+    out = {"process": own}
+    if runner is not None and math.isfinite(runner.worker_peak_mb):
+        out["largest_worker"] = runner.worker_peak_mb
+    return out
