@@ -12,7 +12,7 @@ from ..errors import TrmsIdError
 EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE = 0, 1, 2
 
 # Commands implemented outside trms_id.cli.commands (one module per larger feature).
-_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover"}
+_COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "import": "data"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,7 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--data", nargs="*", help="dataset files to evaluate on (default: each run's validation "
                    "and test data, else its training data)")
     c.add_argument("--out", help="folder for comparison.md/.csv/.tex (default: ./runs/compare)")
-    c.add_argument("--labels", nargs="*", help="column labels, one per run (default: model names)")
+    c.add_argument("--labels", "--label", nargs="*", help="column labels, one per run (default: each run's "
+                   "config name; runs sharing one are told apart by their folder names)")
 
     r = sub.add_parser("regress", help="refit reference configs and compare identified parameters with golden JSON")
     r.add_argument("configs", nargs="*", help="fit configs (default: every golden file's recorded config)")
@@ -77,6 +78,10 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
                          "after every new acceptance (dropped when no longer significant)")
+
+    from .data import add_import_parser
+
+    add_import_parser(sub)
 
     d = sub.add_parser("datasets", help="list the measured-data manifest, or fetch a dataset")
     d.add_argument("action", nargs="?", choices=["list", "fetch"], default="list")
