@@ -328,3 +328,13 @@ def test_committed_results_match_their_summary_and_todays_thresholds(path):
 def test_the_mismatch_and_generic_results_are_committed():
     names = {p.stem for p in COMMITTED}
     assert {"results_mismatch", "results_generic"} <= names, "run python benchmarks/discovery/run.py --suite all"
+
+
+def test_overview_is_the_rendering_of_the_committed_results():
+    docs = [json.loads(p.read_text()) for p in (HERE / f"results_{s}.json" for s in bench_run.SUITES) if p.is_file()]
+    if not docs:
+        pytest.skip("no committed suite results yet (test_the_mismatch_and_generic_results_are_committed fails)")
+    base = [json.loads(p.read_text()) for p in (HERE / "baseline_main" / f"results_{s}.json" for s in bench_run.SUITES)
+            if p.is_file()]
+    assert (HERE / "results.md").read_text() == harness.overview_markdown(docs, base), (
+        "results.md is stale: python benchmarks/discovery/regenerate.py writes it")

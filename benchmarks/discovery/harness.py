@@ -526,3 +526,26 @@ def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], head
                          f"{_f(r.get('validation_score_before'))} → {_f(r.get('validation_score_after'))} | "
                          f"{_f(r.get('wall_time'), '.0f')} |")
     return "\n".join(lines) + "\n"
+
+
+def overview_markdown(docs: Sequence[Mapping], baselines: Sequence[Mapping] = ()) -> str:
+    """``results.md``: one row per suite (and per baseline suite) — the issue-13 targets side by side."""
+    lines = ["# Discovery benchmarks: overview", "",
+             "Rows: each suite's committed result (`results_<suite>.json`) and the baseline of main before issue 13 "
+             "(`baseline_main/`). Rates with exact 95 % intervals; false alarms: `found` or `ambiguous` on a null, "
+             "with the one-sided 95 % upper bound (target ≤ 0.05). Regenerate: "
+             "`python benchmarks/discovery/regenerate.py` (or `run.py --suite …`).", "",
+             "| suite | code | seeds | top-1 s=10 (≥ 90 %) | top-1 s=3 (≥ 70 %) | correct s=10 | correct s=3 | "
+             "false alarms [upper 95 %] | FDR [upper 95 %] | errors | median s/case |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for label, group in (("this branch", docs), ("main (baseline)", baselines)):
+        for d in group:
+            s, h = d["summary"], d["header"]
+            p10, p3 = s["pooled"].get("s=10", {}), s["pooled"].get("s=3", {})
+            fa, fdr = s["nulls"]["false_alarm"], s["fdr"]
+            commit = (h.get("git") or {}).get("commit") or ""
+            lines.append(f"| {h['suite']} | {label} `{commit[:7]}` | {h['seeds']} | {_pct(p10.get('top1'))} | "
+                         f"{_pct(p3.get('top1'))} | {_pct(p10.get('correct'))} | {_pct(p3.get('correct'))} | "
+                         f"{fa['k']}/{fa['n']} [{_f(fa.get('upper95'), '.3f')}] | {fdr['false']}/{fdr['named']} "
+                         f"[{_f(fdr.get('upper95'), '.3f')}] | {s['errors']} | {_f(s.get('wall_time_median'), '.0f')} |")
+    return "\n".join(lines) + "\n"

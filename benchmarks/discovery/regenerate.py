@@ -62,6 +62,19 @@ def regenerate_measured(cases, *, check: bool) -> int:
     return rc
 
 
+def write_overview() -> Path:
+    """``benchmarks/discovery/results.md`` from the committed suite results and the baseline of main."""
+    import json
+
+    here = Path(bench_run.HERE)
+    docs = [json.loads(p.read_text()) for p in (here / f"results_{s}.json" for s in bench_run.SUITES) if p.is_file()]
+    base = [json.loads(p.read_text()) for p in (here / "baseline_main" / f"results_{s}.json" for s in bench_run.SUITES)
+            if p.is_file()]
+    out = here / "results.md"
+    out.write_text(harness.overview_markdown(docs, base))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="rerun and compare with the committed results; write nothing")
@@ -84,6 +97,8 @@ def main(argv=None) -> int:
             rc = max(rc, 1 if diffs else 0)
         else:
             bench_run.run_suite(suite, workers=args.workers)
+    if not (args.quick or args.check):
+        write_overview()
     cases = []
     if "measured" in targets and not args.quick:
         cases += list(measured.CASES)
