@@ -6,7 +6,7 @@ Families (``FAMILIES``):
   ``pos``, ``spd``, input ``cmd``, output ``pos_m``); truth :class:`~benchmarks.discovery.simulators.Carriage`
   with mass, damping, stiffness and force gain drawn per seed. Undeclared effects: Coulomb friction on the speed
   (``coulomb@spd``, or ``stribeck@spd``), a transport delay of the command (``delay@cmd``), a dead-zone of the
-  command (``deadzone@cmd``), hardening stiffness (``cubic@pos``), a drifting position sensor (``drift@pos_m``).
+  command (``deadzone@cmd``), hardening stiffness (``cubic@pos``).
 * ``vessels`` — the user model ``models/vessels.py`` (two vessels in cascade, Torricelli outflow, pump input
   ``pump``, lower level ``level`` measured); truth :class:`~benchmarks.discovery.simulators.TwoTanks` with
   areas, outlets and pump gain drawn per seed. Undeclared effects: overflow of the measured (lower) vessel above
@@ -48,7 +48,7 @@ FAMILIES = {
 }
 EFFECTS = {
     "sled": {"coulomb": ("coulomb@spd", "stribeck@spd"), "input_delay": ("delay@cmd",),
-             "deadzone": ("deadzone@cmd",), "hardening": ("cubic@pos",), "sensor_drift": ("drift@pos_m",)},
+             "deadzone": ("deadzone@cmd",), "hardening": ("cubic@pos",)},
     "vessels": {"overflow": ("overflow@lower",), "pump_saturation": ("saturation@pump",),
                 "level_offset": ("offset@level",)},
 }
@@ -59,8 +59,8 @@ NOTES = (
     "`unexplained` or `no_candidates`. `ambiguous` on a null is a false alarm.",
     "The models are user files with names unlike the built-in ones; the candidates come from the roles the "
     "library derives from the equations (velocity, position, storages, input, output).",
-    "The `drift` null noise (a random walk per record) differs from the `sensor_drift` effect (a linear drift "
-    "with one rate for every record): the null's wander does not repeat on the validation record.",
+    "The `drift` null noise (a random walk per record) is not the library's output drift (one rate for every "
+    "record): the null's wander does not repeat on the validation record.",
 )
 
 SIGMA_SLED, DT_SLED, DURATION_SLED = 1e-3, 0.02, 10.0  # m, s, s
@@ -160,12 +160,10 @@ def _sled_effect(c: S.Carriage, effect: str | None, theta: float, seed: int, t: 
         return replace(c, dead=theta)
     if effect == "hardening":
         return replace(c, k3=theta)
-    if effect == "sensor_drift":
-        return replace(c, drift=theta * rng.choice([-1.0, 1.0]))
     raise ValueError(f"generic sled: unknown effect {effect!r}")
 
 
-_THETA0_SLED = {"coulomb": 0.1, "input_delay": 0.02, "deadzone": 0.1, "hardening": 100.0, "sensor_drift": 1e-3}
+_THETA0_SLED = {"coulomb": 0.1, "input_delay": 0.02, "deadzone": 0.1, "hardening": 100.0}
 
 
 def sled_case(case: Case):

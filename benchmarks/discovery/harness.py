@@ -252,6 +252,8 @@ def _run_one(module: str, case: Case) -> tuple[dict, float]:
     import resource
 
     t0 = time.perf_counter()
+    ru0 = resource.getrusage(resource.RUSAGE_SELF)
+    rc0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
         mod = importlib.import_module(module)
         rec = mod.run(case)
@@ -259,7 +261,11 @@ def _run_one(module: str, case: Case) -> tuple[dict, float]:
     except Exception as exc:  # noqa: BLE001 — a benchmark records failures, it does not stop on them
         rec = error_record(case, exc)
     rec["wall_time"] = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+    ru1, rc1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of the case (this worker and any refit workers it waited for): what the case costs on an idle
+    # core, unlike the wall time on a shared machine
+    rec["cpu_time"] = sum(b.ru_utime + b.ru_stime - a.ru_utime - a.ru_stime for a, b in ((ru0, ru1), (rc0, rc1)))
+    peak = ru1.ru_maxrss / 1024.0  # kB on Linux
     return rec, peak
 
 
@@ -415,6 +421,7 @@ def summarise(records: Sequence[dict], targets: Mapping[str, float] = TARGETS) -
         checks["false_alarm_upper95"] = {"value": fa["upper95"], "target": targets["false_alarm_upper95"],
                                          "pass": fa["upper95"] <= targets["false_alarm_upper95"]}
     wall = [r["wall_time"] for r in records if r.get("wall_time") is not None]
+    cpu = [r["cpu_time"] for r in records if r.get("cpu_time") is not None]
     ratio = [r["wall_time_discover"] / r["nominal_fit_time"] for r in records
              if r.get("nominal_fit_time") and r.get("wall_time_discover") and r["nominal_fit_time"] > 0]
     return {"cases": len(records), "effect_cases": len(effects), "null_cases": len(nulls),
@@ -424,6 +431,7 @@ def summarise(records: Sequence[dict], targets: Mapping[str, float] = TARGETS) -
             "solver_success": _rate(bool(r.get("solver_success")) for r in records if "solver_success" in r),
             "wall_time_total": float(np.sum(wall)) if wall else None,
             "wall_time_median": float(np.median(wall)) if wall else None,
+            "cpu_time_total": float(np.sum(cpu)) if cpu else None,
             "discover_over_nominal_median": float(np.median(ratio)) if ratio else None,
             "peak_rss_mb_max": max((r.get("peak_rss_mb") or 0.0 for r in records), default=None)}
 
@@ -494,7 +502,8 @@ def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], head
               f"cases): {fdr['false']}/{fdr['named']}, upper bound {_f(fdr['upper95'], '.3f')}.",
               f"Errors (a case that raised): {summary['errors']}. Solver success: {_pct(summary['solver_success'])}. "
               f"Wall time per case: median {_f(summary['wall_time_median'], '.1f')} s, total "
-              f"{_f(summary['wall_time_total'], '.0f')} s; discover / nominal fit time (median) "
+              f"{_f(summary['wall_time_total'], '.0f')} s; CPU time total {_f(summary.get('cpu_time_total'), '.0f')} s "
+              f"(≈ the run time on one idle core); discover / nominal fit time (median) "
               f"{_f(summary['discover_over_nominal_median'], '.2f')}; peak worker memory "
               f"{_f(summary['peak_rss_mb_max'], '.0f')} MB.", ""]
     lines += ["## Per effect", "", "| family:effect@strength | top-1 [95 % CI] | correct [95 % CI] | median rank of truth |",

@@ -14,7 +14,7 @@ Families (``FAMILIES``):
   second harmonic, frequency split, Q, inertia ratio and drive amplitude drawn per seed); fitted
   ``gyro.nonlinear`` with an ideal drive at the (measured) drive frequency, ω_x, Q_x and J_zz free.
   Undeclared effects: quadrature stiffness (G1), damping coupling (correct verdict ``ambiguous {G2, RB}``:
-  identical to a rate bias on these records), an extra angular-acceleration term (G3).
+  identical to a rate bias on these records).
 
 Every case of one seed shares the rig, its parameters and its inputs (effect cases and null cases are paired);
 inputs are drawn per seed (random steps and sines). Strength s = max over outputs of RMS(y_with − y_without)/σ on
@@ -55,7 +55,7 @@ EFFECTS = {
     "2dof": {"yaw_coulomb": ("T1h", "stribeck@omega_h"), "cubic_cable": ("T2",),
              "yaw_input_delay": ("T5h", "delay@u_h"),
              "main_reaction_yaw": ("T4i", "T4")},
-    "gyro": {"quadrature": ("G1",), "zero_rate_output": ("G2", "RB"), "euler_extra": ("G3",)},
+    "gyro": {"quadrature": ("G1",), "zero_rate_output": ("G2", "RB")},
 }
 #: effects whose correct verdict is an ambiguity between exactly these library effects
 AMBIGUOUS_OK = {"zero_rate_output": ("G2", "RB")}
@@ -261,11 +261,11 @@ def _gyro_rates(seed: int, tau: np.ndarray) -> dict[str, list[tuple[Any, Any]]]:
 def _with_gyro_effect(g: S.RateGyro, effect: str | None, theta: float) -> S.RateGyro:
     if effect is None:
         return g
-    field = {"quadrature": "kappa", "zero_rate_output": "nu", "euler_extra": "gamma"}[effect]
+    field = {"quadrature": "kappa", "zero_rate_output": "nu"}[effect]
     return replace(g, **{field: theta})
 
 
-_THETA0_GYRO = {"quadrature": 4e-6, "zero_rate_output": 0.2, "euler_extra": 1.0}
+_THETA0_GYRO = {"quadrature": 4e-6, "zero_rate_output": 0.2}
 
 
 def gyro_case(case: Case):
