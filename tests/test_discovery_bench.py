@@ -171,7 +171,7 @@ def test_mismatch_case_is_sized_and_paired_with_its_null(family, effect):
     assert null_truth["theta"] == 0.0
     for a, b in zip(splits["validation"], null_splits["validation"]):  # same rig and inputs, other effect
         np.testing.assert_array_equal(a.u, b.u)
-    assert set(splits) == {"train", "validation", "test"} and len(splits["train"]) == 2
+    assert set(splits) == {"train", "validation"} and len(splits["train"]) == 2
     assert all(p.vary for p in P if p.name in (mismatch.TWO_DOF_FREE if family == "2dof" else mismatch.GYRO_FREE))
 
 
@@ -322,7 +322,11 @@ def test_committed_results_match_their_summary_and_todays_thresholds(path):
     assert {r["fingerprint"] for r in doc["records"]} == {doc["header"]["fingerprint"]}
     assert doc["header"]["command"] in path.with_suffix(".md").read_text()
     planned = {c.key for c in mod.cases(seeds=doc["header"]["seeds"], quick=doc["header"]["quick"])}
-    assert {r["name"] for r in doc["records"]} == planned
+    names = {r["name"] for r in doc["records"]}
+    assert names == planned if doc["header"]["complete"] else names < planned
+    assert doc["header"]["cases_done"] == len(names) and doc["header"]["cases_planned"] == len(planned)
+    if not doc["header"]["complete"]:
+        assert "INCOMPLETE" in path.with_suffix(".md").read_text()
 
 
 def test_the_mismatch_and_generic_results_are_committed():

@@ -42,9 +42,9 @@ HERE = Path(__file__).resolve().parent
 TITLE = "Generic-effect suite: user models (a sled on a spring, two vessels) and role-based effects"
 FAMILIES = {
     "sled": "user model models/sled.py (mass–spring–damper driven by a command voltage), 10 s at 50 Hz, "
-            "σ = 1 mm, 2 train / 1 validation / 1 test",
+            "σ = 1 mm, 2 train / 1 validation",
     "vessels": "user model models/vessels.py (two vessels, Torricelli outflow, lower level measured), 600 s at "
-               "1 Hz, σ = 1 mm, 2 train / 1 validation / 1 test",
+               "1 Hz, σ = 1 mm, 2 train / 1 validation",
 }
 EFFECTS = {
     "sled": {"coulomb": ("coulomb@spd", "stribeck@spd"), "input_delay": ("delay@cmd",),
@@ -65,7 +65,8 @@ NOTES = (
 
 SIGMA_SLED, DT_SLED, DURATION_SLED = 1e-3, 0.02, 10.0  # m, s, s
 SIGMA_VESSELS, DT_VESSELS, DURATION_VESSELS = 1e-3, 1.0, 600.0  # m, s, s
-RECORDS = {"train": ("steps", "sines"), "validation": ("steps",), "test": ("sines",)}
+# No test split (see mismatch.TWO_DOF_RECORDS): verdicts and rankings use training and validation data only.
+RECORDS = {"train": ("steps", "sines"), "validation": ("steps",)}
 
 
 def cases(seeds: int = 20, quick: bool = False) -> list[Case]:

@@ -479,7 +479,8 @@ def summary_markdown(title: str, summary: Mapping, records: Sequence[dict], head
               f"Code: commit `{header.get('git', {}).get('commit')}` (branch `{header.get('git', {}).get('branch')}`, "
               f"uncommitted changes: {header.get('git', {}).get('dirty')}), outcome fingerprint "
               f"`{header.get('fingerprint')}`; run {header.get('started')} – {header.get('finished')}; "
-              f"{header.get('workers')} worker processes.", "",
+              f"{header.get('workers')} worker processes; cases {header.get('cases_done')}/{header.get('cases_planned')}"
+              f"{'' if header.get('complete', True) else ' — INCOMPLETE: rates cover the finished cases only'}.", "",
               *([f"Note: {header['note']}", ""] if header.get("note") else []),
               "Thresholds (fixed before the run; every record carries them): `"
               + json.dumps(header.get("thresholds"), sort_keys=True) + "`", ""]

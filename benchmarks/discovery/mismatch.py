@@ -48,7 +48,7 @@ FAMILIES = {
     "2dof": "TRMS-like 2-DOF rig (DC rotors with interface nonlinearity, thrust with inflow term) fitted by "
             "trms.newton (10 s records at 50 Hz, σ = 1 mrad, 2 train / 1 validation / 1 test)",
     "gyro": "vibratory rate gyro (small-angle sense axis, drive harmonic) fitted by gyro.nonlinear, ideal drive "
-            "(40 drive periods, 20 samples per period, σ = 1e-7 rad)",
+            "(40 drive periods, 20 samples per period, σ = 1e-7 rad, 2 train / 1 validation)",
 }
 #: effect label -> library effects that count as the injected effect
 EFFECTS = {
@@ -128,7 +128,9 @@ TWO_DOF_TERMS = {"gyroscopic": None, "coupling_main_yaw": None, "coupling_tail_p
 TWO_DOF_NOMINAL = ModelSpec("trms.newton", terms=TWO_DOF_TERMS)
 TWO_DOF_FREE = ("J_mr", "k_tv", "J_tr", "k_th", "k_fvp", "k_fhp", "k_fhn", "b_v", "b_h", "k_cable")
 TWO_DOF_OUTPUTS = ("alpha_v", "alpha_h")
-TWO_DOF_RECORDS = {"train": ("steps", "sines"), "validation": ("steps",), "test": ("sines",)}
+# No test split: a benchmark case is judged by its verdict and ranking, which use training and validation data
+# only, and every refit would pay for the test records' held-out initial-state fits.
+TWO_DOF_RECORDS = {"train": ("steps", "sines"), "validation": ("steps",)}
 
 
 def draw_rig(seed: int) -> S.TwoRotorRig:
@@ -228,7 +230,7 @@ def _rig_dict(rig: S.TwoRotorRig) -> dict[str, Any]:
 GYRO_NOMINAL_OPTIONS = {"time_scale": 1.0 / OMEGA_0, "drive": "ideal"}
 GYRO_NOMINAL = ModelSpec("gyro.nonlinear", options=GYRO_NOMINAL_OPTIONS)
 GYRO_FREE = ("omega_xn", "Q_x", "J_zz")
-GYRO_RECORDS = {"train": ("constant", "sine"), "validation": ("constant",), "test": ("sine",)}
+GYRO_RECORDS = {"train": ("constant", "sine"), "validation": ("sine",)}
 
 
 def draw_gyro(seed: int) -> S.RateGyro:

@@ -39,8 +39,11 @@ def result_paths(suite: str, quick: bool, out: Path | None = None) -> Path:
 
 def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, workers: int = 2,
               cache: Path | None = None, out: Path | None = None, command: str = "", note: str = "",
-              verbose: bool = True) -> dict:
-    """Run one suite and write its result files; returns the result document."""
+              verbose: bool = True, from_cache: bool = False) -> dict:
+    """Run one suite and write its result files; returns the result document.
+
+    ``from_cache``: run nothing; summarise the cases whose valid records are cached (a partial result says so in
+    its header: ``complete`` false, ``cases_done`` < ``cases_planned``)."""
     mod = importlib.import_module(f"benchmarks.discovery.{suite}")
     seeds = DEFAULT_SEEDS[suite] if seeds is None else seeds
     cases = mod.cases(seeds=seeds, quick=quick)
@@ -61,8 +64,15 @@ def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, work
             print(f"[{done}/{total}] {suite} {rec['name']}: {rec['verdict']} {named} top1={rec.get('top1')} "
                   f"({rec.get('wall_time', 0):.0f} s){'  ' + rec['error'] if rec.get('error') else ''}", flush=True)
 
-    records = harness.run_cases(f"benchmarks.discovery.{suite}", cases, cache or HERE / "cache",
-                                thresholds=thresholds, fingerprint=fingerprint, workers=workers, progress=progress)
+    if from_cache:
+        found = [harness.load_cached(cache or HERE / "cache", c, fingerprint, thresholds) for c in cases]
+        records = [r for r in found if r is not None]
+    else:
+        records = harness.run_cases(f"benchmarks.discovery.{suite}", cases, cache or HERE / "cache",
+                                    thresholds=thresholds, fingerprint=fingerprint, workers=workers,
+                                    progress=progress)
+    header["cases_done"] = len(records)
+    header["complete"] = len(records) == len(cases)
     header["finished"] = _now()
     header["elapsed"] = time.perf_counter() - t0
     summary = harness.summarise(records)
@@ -93,6 +103,7 @@ def compare_with_committed(doc: dict, committed: Path) -> list[str]:
 
 
 def _command(suite: str, seeds: int, quick: bool) -> str:
+    """The command that regenerates a suite's results (cases run, or taken from the cache when unchanged)."""
     cmd = f"python benchmarks/discovery/run.py --suite {suite}"
     if quick:
         return cmd + " --quick"
@@ -121,13 +132,15 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, help="case cache directory (default benchmarks/discovery/cache)")
     ap.add_argument("--out", type=Path, help="directory of the result files (default: next to this script)")
     ap.add_argument("--note", default="", help="a sentence stored in the result header (e.g. which code ran)")
+    ap.add_argument("--from-cache", action="store_true",
+                    help="run nothing: summarise the cached cases (a partial result is marked incomplete)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     suites = SUITES if args.suite == "all" else (args.suite,)
     rc = 0
     for suite in suites:
         doc = run_suite(suite, seeds=args.seeds, quick=args.quick, workers=args.workers, cache=args.cache,
-                        out=args.out, note=args.note)
+                        out=args.out, note=args.note, from_cache=args.from_cache)
         checks = doc["summary"]["targets"]
         print(f"== {suite}: " + ", ".join(f"{k} {v['value']:.3f} ({'met' if v['pass'] else 'NOT met'})"
                                          for k, v in checks.items()), flush=True)
