@@ -431,3 +431,50 @@ def test_null_refit_exposes_an_escape_from_a_bad_nominal():
         (r2,), better = _null_refits([forced], base, splits, est, sig, opt, runner)
     assert better is not None and r2.null is not None and r2.null.improved_nominal
     assert not r2.accepted and any("the nominal improved" in x for x in r2.reasons), r2.reasons
+
+
+def _cand(name, score, r2, decoy=False):
+    from trms_id.discovery.ranking import Candidate
+
+    eff = SimpleNamespace(name=name, decoy=decoy, title=name, site="yaw", partners={})
+    return Candidate(eff, {}, ("p",), (0.0,), r2, 1.0, 0.01, True, np.zeros(0), score=score)
+
+
+def test_ranking_combines_both_scores_and_refits_both_top_lists():
+    """The order is by the better of the two ranks; the refit set is the union of both top-k lists (the truth the
+    output-space score ranks 5th at an absorbing nominal but the force fit ranks 1st is refitted), widened by
+    top-k more when the nominal has parameters at bounds; a decoy in the set brings the best physical effect."""
+    from trms_id.discovery import DiscoveryOptions
+    from trms_id.discovery.ranking import _combined_order, refit_order
+
+    cands = [_cand("A", 100, 0.001), _cand("B", 90, 0.002), _cand("C", 80, 0.003), _cand("D", 70, 0.0005),
+             _cand("truth", 60, 0.058), _cand("F", 50, 0.0001), _cand("G", 40, 0.0002)]
+    ranked = _combined_order(cands)
+    names = [c.effect.name for c in ranked]
+    assert names[:4] == ["A", "truth", "B", "C"]  # best rank 1 for A (score) and truth (force); sums 5 < 6
+    assert {c.effect.name: (c.rank_score, c.rank_force) for c in ranked}["truth"] == (5, 1)
+    opt = DiscoveryOptions(top_k=2, max_refits=8)
+    first, rest = refit_order(ranked, opt, at_bounds=False)
+    assert {c.effect.name for c in first} == {"A", "B", "truth", "C"}  # top-2 by score ∪ top-2 by force
+    first_b, _ = refit_order(ranked, opt, at_bounds=True)
+    assert len(first_b) == 6 and {c.effect.name for c in first} < {c.effect.name for c in first_b}
+    capped, _ = refit_order(ranked, DiscoveryOptions(top_k=2, max_refits=3), at_bounds=True)
+    assert len(capped) == 3
+    decoys = [_cand("D1", 100, 0.1, decoy=True), _cand("D2", 90, 0.09, decoy=True), _cand("phys", 10, 0.001)]
+    first_d, _ = refit_order(_combined_order(decoys), DiscoveryOptions(top_k=1), at_bounds=False)
+    assert [c.effect.name for c in first_d] == ["D1", "phys"]
+
+
+def test_verdict_vocabulary_is_the_one_source():
+    """Every verdict has a headline, a meaning and the exit code the README documents; unknown codes fail."""
+    from trms_id.discovery.verdicts import VERDICTS, headline, plain, verdict
+
+    assert set(VERDICTS) == {"found", "ambiguous", "nothing_missing", "unexplained", "no_candidates",
+                             "nominal_failed", "failed"}
+    assert {c for c, v in VERDICTS.items() if v.exit_code == 1} == {"nominal_failed", "failed"}
+    assert all(v.exit_code == 0 for c, v in VERDICTS.items() if c not in ("nominal_failed", "failed"))
+    assert plain(headline("found", ("T2",))) == "found: T2"
+    assert "G2, RB" in headline("ambiguous", (), ("G2", "RB"), "flip it")
+    assert "nothing is reported as discovered" in headline("unexplained")
+    with pytest.raises(KeyError, match="unknown discovery verdict"):
+        verdict("maybe")
