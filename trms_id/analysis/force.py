@@ -10,7 +10,8 @@ balance equation — never to hidden states. The problem
 is solved by two Gauss–Newton steps on its linearisation about (x̂₀, ŵ) — the disturbed model is nearly linear
 in w — with the free initial states x₀ unpenalised (projected out) and w_s the RMS nominal rate of each
 disturbed equation. λ follows the discrepancy principle: bisection on log λ over [1e-8, 1e6] for the mean
-normalised output residual χ²/sample = 1 (the noise level), from one SVD of the projected Jacobian.
+normalised output residual χ²/sample = 1 (the noise level), from one eigen-decomposition of the projected
+Jacobian's Gram matrix.
 
 ``success`` is computed: every value finite, the last Gauss–Newton step small, and χ²/sample within a factor
 ``CHI2_TOL`` of the noise level. A disturbance that cannot bring the outputs near the noise level (χ² ≫ 1,
@@ -268,7 +269,7 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
     fx = ca.Function("fx", [model.x, model.u, model.p], [xdot])
     acc = []
     for e, X in zip(experiments, sims):
-        F = np.asarray(fx.map(e.n)(X.T, e.u.T, ca.repmat(ca.DM(params), 1, e.n)))
+        F = np.asarray(fx.map(e.n)(X.T, e.u.T, ca.DM(params)))
         acc.append(F[rates].T)
     acc = np.vstack(acc)
     w_scale = np.sqrt(np.mean(acc ** 2, axis=0))
@@ -361,7 +362,7 @@ def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: 
     nx = model.nx
 
     def sim(x0, W, U, P):
-        out = acc(x0, W, U, ca.repmat(ca.DM(P), 1, n_int))
+        out = acc(x0, W, U, ca.DM(P))
         Yb, Xb, Dx, Dw, A, B = (np.asarray(v) for v in out[1:])
         ny = Yb.shape[0]
         rows = ny * M
@@ -396,16 +397,20 @@ def _tikhonov(Jw: np.ndarray, Jx: np.ndarray, b: np.ndarray, M: int, lambdas: Se
         proj = lambda a: a  # noqa: E731
     A = proj(Jw)
     bb = proj(b)
-    with threadpool_limits(1):  # small dense matrices: threaded BLAS only contends for the cores
-        U_, s, Vt = np.linalg.svd(A, full_matrices=False)
-    beta = U_.T @ bb
-    base = float(bb @ bb - beta @ beta)
+    # Eigen-decomposition of the Gram matrix AᵀA = V·diag(s²)·Vᵀ (one BLAS-3 product; a thin SVD of the tall A costs
+    # several times more): w(λ) = V·g/(s² + λM) with g = Vᵀ·Aᵀ·b, and the residual in a form without 1/s.
+    with threadpool_limits(1):  # dense products of a few hundred columns: threaded BLAS only contends for cores
+        s2, V = np.linalg.eigh(A.T @ A)
+    s2 = np.clip(s2, 0.0, None)
+    g = V.T @ (A.T @ bb)
+    b2 = float(bb @ bb)
 
     def solve(lv: float):
-        f = s ** 2 / (s ** 2 + lv * M)
-        w = Vt.T @ (f * beta / np.where(s > 0, s, 1.0))
-        rss = base + float(np.sum(((1 - f) * beta) ** 2))
-        return w, rss / n
+        d = s2 + lv * M
+        d = np.where(d > 0, d, 1.0)
+        w = V @ (g / d)
+        rss = b2 - float(np.sum(g ** 2 * (s2 + 2.0 * lv * M) / d ** 2))
+        return w, max(rss, 0.0) / n
 
     path = []
     lo, hi = math.log10(min(lambdas)), math.log10(max(lambdas))

@@ -26,6 +26,7 @@ from ..errors import ModelError
 from ..estimation import Experiment
 from ..integrators import IntegratorOptions, transition
 from ..models.base import Model
+from .accumulate import accumulate
 
 log = logging.getLogger(__name__)
 
@@ -99,12 +100,11 @@ def output_sensitivities(model: Model, params: np.ndarray, theta: Sequence[str],
         X0 = np.array([x0.get(s.name, e.x0.get(s.name, s.initial)) for s in model.states], dtype=float)
         S0 = np.hstack([np.eye(model.nx), np.zeros((model.nx, len(idx)))])
         U = np.asarray(e.u, dtype=float).reshape(n, model.nu)
-        acc = G.mapaccum("sens", n - 1, [0, 1], [0, 1])
-        Xf, Sf = acc(X0, S0, U[:-1].T, ca.repmat(ca.DM(params), 1, n - 1))
+        Xf, Sf = accumulate(G, n - 1, [X0, S0], [U[:-1].T, np.asarray(params, dtype=float)])
         X = np.vstack([X0[None, :], np.asarray(Xf).T])
         Sf = np.asarray(Sf).reshape(model.nx, n - 1, S0.shape[1])  # (nx, n-1, ns)
         Sall = np.concatenate([S0[:, None, :], Sf], axis=1)  # (nx, n, ns)
-        Ym, Hx, Hp = Yf.map(n)(X.T, U.T, ca.repmat(ca.DM(params), 1, n))
+        Ym, Hx, Hp = Yf.map(n)(X.T, U.T, ca.DM(params))
         Ym = np.asarray(Ym)  # (ny, n)
         Hx = np.asarray(Hx).reshape(model.ny, n, model.nx)
         Hp = np.asarray(Hp).reshape(model.ny, n, len(idx))

@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
+from ..analysis.accumulate import accumulate
 from ..analysis.force import ForceResult, explicit_rhs
 from ..analysis.score import output_sensitivities, projector, score_test
 from ..effects import Effect, EffectLibrary
@@ -113,12 +114,12 @@ def force_columns(model: Model, params: np.ndarray, names: Sequence[str], force:
         if hidden is not None:
             dt = float(np.mean(np.diff(fit.t))) if n > 1 else 0.0
             e0 = np.array([model.states[i].initial for i in extra])
-            E = np.asarray(hidden.mapaccum("hidden", n - 1)(e0, fit.x[:-1].T, fit.u[:-1].T,
-                                                             ca.repmat(ca.DM(params), 1, n - 1), dt))
+            (E,) = accumulate(hidden, n - 1, [e0], [fit.x[:-1].T, fit.u[:-1].T, np.asarray(params, dtype=float),
+                                                   np.array([[dt]])])
             X[0, extra] = e0
             if n > 1:
                 X[1:, extra] = E.T
-        J = np.asarray(fj.map(n)(X.T, fit.u.T, ca.repmat(ca.DM(params), 1, n))).T  # (n, ndof*k) column-major
+        J = np.asarray(fj.map(n)(X.T, fit.u.T, ca.DM(params))).T  # (n, ndof*k) column-major
         J = J.reshape(n, len(idx), len(rates)).transpose(0, 2, 1)  # (n, ndof, k)
         M = fit.interval
         n_int = fit.w.shape[0]
