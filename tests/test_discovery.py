@@ -478,3 +478,23 @@ def test_verdict_vocabulary_is_the_one_source():
     assert "nothing is reported as discovered" in headline("unexplained")
     with pytest.raises(KeyError, match="unknown discovery verdict"):
         verdict("maybe")
+
+
+def test_discover_command_prints_the_verdict_it_writes(tmp_path, capsys):
+    """The CLI prints the same headline discovery.json and status.json carry, and exits with the verdict's code;
+    an impossible option is exit 2 naming it, before anything runs."""
+    from pathlib import Path
+
+    from trms_id.cli.main import main
+
+    cfg = str(Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml")
+    rc = main(["discover", cfg, "--out", str(tmp_path / "d"), "--library", "T1h", "--workers", "1",
+               "--max-additions", "1"])
+    out = capsys.readouterr().out
+    d = json.loads((tmp_path / "d" / "discovery.json").read_text())
+    status = json.loads((tmp_path / "d" / "status.json").read_text())
+    assert rc == d["exit_code"] == 0 and status["status"] == "converged"
+    assert f"verdict: {d['verdict']} — {d['headline']}" in out and d["headline"] in status["message"]
+    assert d["performance"]["ratio_to_nominal_fit"] > 1 and d["performance"]["peak_memory_mb"]["process"] > 0
+    assert main(["discover", cfg, "--out", str(tmp_path / "e"), "--workers", "0"]) == 2
+    assert "discovery.workers" in capsys.readouterr().err and not (tmp_path / "e").exists()
