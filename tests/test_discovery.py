@@ -164,6 +164,15 @@ def test_score_sensitivities_match_finite_differences():
         fd = (free_run(m, e, p2, dict(e.x0), integ)["alpha_h"] - y0) / h / 1e-3
         col = sens.J0[:, 1 + j] if j < len(free) else sens.Jc[:, 0]
         assert np.linalg.norm(col - fd) < 1e-3 * np.linalg.norm(fd), name
+    # the ranking's fast path: candidate columns alone (k sensitivity columns), nominal J₀ computed once
+    from trms_id.analysis.score import candidate_columns
+
+    Jc = candidate_columns(m, pv, new, [e], [dict(e.x0)], {"alpha_h": 1e-3}, integ)
+    assert np.allclose(Jc, sens.Jc, rtol=1e-9, atol=1e-12 * np.abs(sens.Jc).max())
+    nominal = NOMINAL.build()
+    s0 = output_sensitivities(nominal, sc.parameters.values, free, (), [e], [dict(e.x0)], [("alpha_h",)],
+                              {"alpha_h": 1e-3}, integ)
+    assert np.allclose(s0.J0, sens.J0, rtol=1e-9, atol=1e-12 * np.abs(sens.J0).max())
 
 
 def _refit(name, val_after, decoy=False, partners=(), confusable=()):

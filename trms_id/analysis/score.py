@@ -41,13 +41,16 @@ class Sensitivities:
     names_c: tuple[str, ...] = ()
 
 
-def _sens_functions(model: Model, theta_idx: Sequence[int], h: float, integ: IntegratorOptions):
-    """mapaccum-able step of (x, S) and the output map with its Jacobians, S = ∂x/∂(x₀, θ)."""
+def _sens_functions(model: Model, theta_idx: Sequence[int], h: float, integ: IntegratorOptions,
+                    with_x0: bool = True):
+    """mapaccum-able step of (x, S) and the output map with its Jacobians, S = ∂x/∂(x₀, θ) (∂x/∂θ only without
+    ``with_x0``)."""
     step = transition(model, h, integ)
     if model.is_dae and model.explicit_algebraics() is None:
         raise ModelError(f"score test: {model.name} has implicit algebraic equations (not supported)")
     nth = len(theta_idx)
-    ns = model.nx + nth
+    nx0 = model.nx if with_x0 else 0
+    ns = nx0 + nth
     try:
         x = ca.SX.sym("x", model.nx)
         u = ca.SX.sym("u", model.nu)
@@ -61,7 +64,7 @@ def _sens_functions(model: Model, theta_idx: Sequence[int], h: float, integ: Int
     Sf = ca.mtimes(A, S)
     if nth:
         B = ca.jacobian(xf, p)[:, list(theta_idx)]
-        Sf = Sf + ca.horzcat(ca.DM.zeros(model.nx, model.nx), B)
+        Sf = Sf + (ca.horzcat(ca.DM.zeros(model.nx, nx0), B) if nx0 else B)
     G = ca.Function("sens_step", [x, S, u, p], [xf, Sf])
     z = model.explicit_algebraics() if model.is_dae else None
     xs, us, ps = model.x, model.u, model.p
@@ -123,6 +126,38 @@ def output_sensitivities(model: Model, params: np.ndarray, theta: Sequence[str],
         blocks0.append(np.hstack([Jx, D[:, model.nx:model.nx + len(theta)]]))
         blocks_c.append(D[:, model.nx + len(theta):])
     return Sensitivities(np.concatenate(rows_r), np.vstack(blocks0), np.vstack(blocks_c), tuple(candidate))
+
+
+def candidate_columns(model: Model, params: np.ndarray, candidate: Sequence[str],
+                      experiments: Sequence[Experiment], x0s: Sequence[Mapping[str, float]],
+                      sigma: Mapping[str, float], integrator: IntegratorOptions | None = None) -> np.ndarray:
+    """Only the candidate columns ∂ŷ/∂ξ_c/σ of :func:`output_sensitivities` (rows (sample, output)).
+
+    At ξ_c = 0 the augmented model follows the nominal trajectory, so the nominal columns J₀ and the residual are
+    those of the nominal model, computed once for all candidates; each candidate needs only the sensitivity of
+    the states to its own parameters (k columns instead of nx + nθ + k).
+    """
+    integrator = integrator or IntegratorOptions()
+    idx = [model.parameters.index(n) for n in candidate]
+    blocks = []
+    for e, x0 in zip(experiments, x0s):
+        G, Yf = _sens_functions(model, idx, e.dt, integrator, with_x0=False)
+        n = e.n
+        X0 = np.array([x0.get(s.name, e.x0.get(s.name, s.initial)) for s in model.states], dtype=float)
+        S0 = np.zeros((model.nx, len(idx)))
+        U = np.asarray(e.u, dtype=float).reshape(n, model.nu)
+        Xf, Sf = accumulate(G, n - 1, [X0, S0], [U[:-1].T, np.asarray(params, dtype=float)])
+        X = np.vstack([X0[None, :], np.asarray(Xf).T])
+        Sall = np.concatenate([S0[:, None, :], np.asarray(Sf).reshape(model.nx, n - 1, len(idx))], axis=1)
+        _, Hx, Hp = Yf.map(n)(X.T, U.T, ca.DM(params))
+        Hx = np.asarray(Hx).reshape(model.ny, n, model.nx)
+        Hp = np.asarray(Hp).reshape(model.ny, n, len(idx))
+        dY = np.einsum("ink,kns->ins", Hx, Sall) + Hp
+        oi = [model.output_names.index(o) for o in e.outputs]
+        sig = np.array([sigma[o] for o in e.outputs])
+        D = (dY[oi] / sig[:, None, None]).transpose(1, 0, 2).reshape(n * len(oi), -1)
+        blocks.append(D)
+    return np.vstack(blocks)
 
 
 def projector(A: np.ndarray):

@@ -29,7 +29,7 @@ from scipy import stats
 
 from ..analysis.accumulate import accumulate
 from ..analysis.force import ForceResult, explicit_rhs
-from ..analysis.score import output_sensitivities, projector, score_test
+from ..analysis.score import Sensitivities, candidate_columns, output_sensitivities, projector, score_test
 from ..effects import Effect, EffectLibrary
 from ..errors import ModelError, TrmsIdError
 from ..models.base import Model
@@ -211,6 +211,7 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
     out: list[Candidate] = []
     skipped: list[tuple[str, str]] = []
     out_proj = None
+    nominal = None
     columns = 0
     for eff in library:
         best = None
@@ -260,12 +261,14 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                     log.info("force-space score of %s %s failed: %s", eff.name, shape, exc)
             if score_data is not None:
                 try:
-                    sens = output_sensitivities(aug, pa.values, free, new, score_data["experiments"],
-                                                score_data["x0s"], score_data["x0_free"], score_data["sigma"],
-                                                score_data.get("integrator"))
-                    if out_proj is None:
-                        out_proj = projector(sens.J0)  # J₀ is the same for every candidate
-                    st = score_test(sens, lo, hi, out_proj)
+                    if nominal is None:  # J₀ and the residual: the nominal model's, the same for every candidate
+                        nominal = output_sensitivities(model, pvals, free, (), score_data["experiments"],
+                                                       score_data["x0s"], score_data["x0_free"], score_data["sigma"],
+                                                       score_data.get("integrator"))
+                        out_proj = projector(nominal.J0)
+                    Jc = candidate_columns(aug, pa.values, new, score_data["experiments"], score_data["x0s"],
+                                           score_data["sigma"], score_data.get("integrator"))
+                    st = score_test(Sensitivities(nominal.r, nominal.J0, Jc, tuple(new)), lo, hi, out_proj)
                     cand = replace(cand, estimate=st.beta, admissible_sign=st.admissible, column=st.column,
                                    score=st.lm, score_p=float(stats.chi2.sf(st.lm, k)), ranked_by="output score")
                     key = st.lm
