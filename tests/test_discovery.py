@@ -507,3 +507,21 @@ def test_discover_command_prints_the_verdict_it_writes(tmp_path, capsys):
     assert d["performance"]["ratio_to_nominal_fit"] > 1 and d["performance"]["peak_memory_mb"]["process"] > 0
     assert main(["discover", cfg, "--out", str(tmp_path / "e"), "--workers", "0"]) == 2
     assert "discovery.workers" in capsys.readouterr().err and not (tmp_path / "e").exists()
+
+
+def test_nominal_fit_that_raises_still_gives_a_report(monkeypatch, tmp_path):
+    """Even an exception inside the nominal fit is a result: nominal_failed with the reason, a full report."""
+    import trms_id.discovery.refit as refit
+    from trms_id.discovery import discover
+    from trms_id.reporting.discovery_report import write_discovery
+
+    def boom(*a, **k):
+        raise FloatingPointError("NaN in the shooting constraints (injected)")
+
+    monkeypatch.setattr(refit, "estimate", boom)
+    sc, opt = _yaw_case(workers=1)
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt)
+    assert res.verdict == "nominal_failed" and "injected" in res.detail and res.nominal_result is None
+    d = write_discovery(tmp_path, res, plots=True)
+    assert d["exit_code"] == 1 and d["nominal_routes"][0]["error"].startswith("FloatingPointError")
+    assert "nominal fit failed" in (tmp_path / "report.md").read_text()
