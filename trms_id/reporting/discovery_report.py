@@ -153,8 +153,10 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     lines += ["", "## Ranked candidates (first iteration from the best nominal)", "",
               "Two pieces of evidence: the output-space score (LM) statistic (AD sensitivities ∂y/∂ξ at ξ = 0, nominal "
               "parameter and initial-state columns projected out; its p-value assumes white residuals and is for "
-              "ranking only) and the force-space partial R² of the residual force. Candidates are ordered by their "
-              "better rank of the two; both top lists are refitted.", "",
+              "ranking only) and the force-space partial R² of the residual force, with each candidate's rank by each "
+              "[in brackets]. The refit set is the union of both top lists (widened when nominal parameters sit at "
+              "bounds); refitted candidates are listed first, by their validation error after the refit (the "
+              "strongest evidence), then the others by the better of their two ranks.", "",
               "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | Δ val score | "
               "LR p (adj.) | accepted | confusable |",
               "|---|---|---|---|---|---|---|---|---|---|"]
