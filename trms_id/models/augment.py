@@ -81,6 +81,7 @@ class AugmentBuilder(ModelBuilder):
         self._output_now = {s.name: model.y[j] for j, s in enumerate(model.outputs)}
         self._note = ""
         self._source = ""
+        self._renamed: dict[str, str] = {}  # state names of the current effect that clashed
         self._units = {s.name: s.unit for g in (model.states, model.algebraics, model.inputs, model.outputs)
                        for s in g}
         self._extras_applied = True  # no configured extras: channels are read back only by augment()
@@ -96,7 +97,9 @@ class AugmentBuilder(ModelBuilder):
     def state(self, name: str, unit: str = "-", description: str = "", initial: float = 0.0, *,
               lower: float = float("-inf"), upper: float = float("inf")) -> ca.SX:
         if self._extra_tag is not None and name in self._kind:
-            name = f"{name}_{self._extra_tag}"  # a second lag on the same input, say
+            # A second lag on the same input, say; the term keeps using its own name for the state.
+            self._renamed[name] = f"{name}_{self._extra_tag}"
+            name = self._renamed[name]
         return super().state(name, unit, description, initial, lower=lower, upper=upper)
 
     def unit(self, name: str) -> str:
@@ -109,6 +112,7 @@ class AugmentBuilder(ModelBuilder):
         return "-"
 
     def derivative(self, state: str, expr) -> None:
+        state = self._renamed.get(state, state)
         if state in self.model.state_names:
             raise ModelError(f"{self.name}: an added term may not redefine the derivative of {state!r}; "
                              "add to its equation instead")
@@ -150,7 +154,8 @@ def _role_site(model: Model, r: ModelRoles, placement: Mapping[str, str], where:
                 signals.update(angle=sr.partner, position=sr.partner)
         elif sr.kind == "position":
             signals.update(angle=name, position=name, rate=sr.partner, velocity=sr.partner)
-            target = sr.partner
+            if role == "position":  # a position's force acts in its velocity's equation
+                target = sr.partner
         else:
             signals["level"] = name
         if "input" in placement:
@@ -248,6 +253,7 @@ def augment(model: Model, effects: Sequence[Mapping[str, Any]], where: str = "mo
                              f"{acts}, not at role {placement['role']} (use role: "
                              f"{ {'input': 'input', 'output': 'output'}.get(acts, 'velocity|position|storage|equation')})")
         b._extra_tag = f"eff{first + k}"
+        b._renamed = {}
         b._note = ("; per unit inertia: enters d" + site.channel[4:] + "/dt directly" if acts == "equation"
                    and placement["role"] in ("velocity", "position") else "")
         b._source = f"added effect {path} ({family}.{term.kind}); default {'none' if acts != 'equation' else 'off'}"

@@ -23,3 +23,15 @@ def signal_unit(b: ModelBuilder, name: str) -> str:
 
 def cubed(unit: str) -> str:
     return f"({unit})³" if "/" in unit or "·" in unit else f"{unit}³"
+
+
+def ratio_unit(num: str, den: str) -> str:
+    """The unit num/den, simplified where the numerator is the denominator per second (or per s²)."""
+    for tail in ("/s", "/s²", "/s^2"):
+        if num == f"{den}{tail}":
+            return f"1{tail}"
+    if den in ("-", "", "1"):
+        return num
+    n = f"({num})" if "/" in num else num
+    d = f"({den})" if ("/" in den or "·" in den) and not den.startswith("(") else den
+    return f"{n}/{d}"

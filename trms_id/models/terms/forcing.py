@@ -16,7 +16,7 @@ import casadi as ca
 from ...errors import ModelError
 from ..base import ModelBuilder, Site, Term
 from . import register
-from ._role_units import signal_unit
+from ._role_units import ratio_unit, signal_unit
 
 
 class _Forcing(Term):
@@ -53,7 +53,7 @@ class InputCoupling(_Forcing):
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("input")
-        k = self._param(b, site, f"k_{name}", f"{site.force_unit}/({signal_unit(b, name)})",
+        k = self._param(b, site, f"k_{name}", ratio_unit(site.force_unit, signal_unit(b, name)),
                         f"coupling gain from input {name}")
         b.add(site.channel, k * b[name], f"forcing.input({name})@{site.name}")
 
@@ -67,7 +67,7 @@ class Damping(_Forcing):
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("rate")
-        c = self._param(b, site, "c_damp", f"{site.force_unit}/({signal_unit(b, name)})", "viscous damping")
+        c = self._param(b, site, "c_damp", ratio_unit(site.force_unit, signal_unit(b, name)), "viscous damping")
         b.add(site.channel, -c * b[name], f"forcing.damping@{site.name}")
 
 
@@ -81,5 +81,5 @@ class QuadraticDragForcing(_Forcing):
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("rate")
         w = b[name]
-        c = self._param(b, site, "c_drag", f"{site.force_unit}/({signal_unit(b, name)})²", "quadratic drag")
+        c = self._param(b, site, "c_drag", ratio_unit(site.force_unit, f"({signal_unit(b, name)})²"), "quadratic drag")
         b.add(site.channel, -c * w * ca.fabs(w), f"forcing.drag@{site.name}")

@@ -14,7 +14,7 @@ from __future__ import annotations
 from ...errors import ModelError
 from ..base import ModelBuilder, Site, Term
 from . import register
-from ._role_units import cubed, signal_unit
+from ._role_units import cubed, ratio_unit, signal_unit
 
 
 class _Stiffness(Term):
@@ -34,7 +34,7 @@ class _Stiffness(Term):
         unit = cubed(unit) if self.power == 3 else unit
         bound = float(self.config["bound"])
         k = b.parameter(site.param_name(self.base), float(self.config["k"]), -bound if self.config["signed"] else 0.0,
-                        bound, unit=f"({site.force_unit})/{unit}" if "/" in site.force_unit else f"{site.force_unit}/{unit}", scale=float(self.config["scale"]),
+                        bound, unit=ratio_unit(site.force_unit, unit), scale=float(self.config["scale"]),
                         description=f"{self.description} coefficient ({site.name})")
         b.add(site.channel, -k * q ** self.power, f"stiffness.{self.kind}@{site.name}")
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from ...errors import ModelError
 from ..base import ModelBuilder, Site, Term
 from . import register
-from ._role_units import signal_unit
+from ._role_units import ratio_unit, signal_unit
 from .stopper import softplus
 
 
@@ -36,7 +36,7 @@ class Overflow(Term):
         h = b[name]
         lvl, dl = float(self.config["level"]), float(self.config["width"])
         k = b.parameter(site.param_name("k_over"), float(self.config["k"]), 0.0, float(self.config["upper"]),
-                        unit=f"{site.force_unit}/({signal_unit(b, name)})", scale=float(self.config["scale"]),
+                        unit=ratio_unit(site.force_unit, signal_unit(b, name)), scale=float(self.config["scale"]),
                         description=f"overflow rate above {name} = {lvl:g} ({site.name})")
         b.add(site.channel, -k * dl * softplus((h - lvl) / dl), f"storage.overflow@{site.name}")
 
@@ -51,6 +51,6 @@ class Leak(Term):
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("level")
         k = b.parameter(site.param_name("k_leak"), float(self.config["k"]), 0.0, float(self.config["upper"]),
-                        unit=f"{site.force_unit}/({signal_unit(b, name)})", scale=float(self.config["scale"]),
+                        unit=ratio_unit(site.force_unit, signal_unit(b, name)), scale=float(self.config["scale"]),
                         description=f"linear leak rate ({site.name})")
         b.add(site.channel, -k * b[name], f"storage.leak@{site.name}")
