@@ -84,3 +84,200 @@ def test_two_dof_effects_enter_their_channel():
     jac = ca.jacobian(m.ode, ca.vertcat(m.p[m.parameters.index("k_d_m")]))
     rows = [m.state_names[i] for i in range(m.nx) if jac[i].nnz() > 0 and not jac[i].is_zero()]
     assert rows == ["omega_h"]  # the main-rotor drag reaction enters the yaw equation only
+
+
+# --- the library on any model (discovery.md §5) -------------------------------------------------------
+
+import textwrap  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from trms_id.effects import (TRMS_EFFECTS, coulomb_friction, effect_from_entry, library_for,  # noqa: E402
+                             signal_scales)
+from trms_id.errors import ConfigError, ModelError  # noqa: E402
+from trms_id.models.registry import ModelSpec, load_system_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PLAIN = textwrap.dedent('''
+    from trms_id.models.base import System
+
+    class Plain(System):
+        name = "user.plain"
+        def equations(self, b, options):
+            q, v = b.state("q", "m"), b.state("v", "m/s")
+            u = b.input("u", "V")
+            m = b.parameter("M", 95.0, 1.0, 1e3, unit="kg")
+            fv = b.parameter("Fv", 200.0, 0.0, 1e4, unit="N·s/m")
+            b.derivative("q", v)
+            b.derivative("v", (35.15 * u - fv * v) / m)
+            b.output("q", q, "m")
+
+    SYSTEM = Plain()
+    ''')
+
+
+@pytest.fixture()
+def plain(tmp_path):
+    path = tmp_path / "plain.py"
+    path.write_text(PLAIN)
+    return path
+
+
+def _new_params_enter(spec, eff, base_names):
+    for shape in eff.shapes():
+        m = eff.embed(spec, shape).build()
+        added = [n for n in m.parameters.names if n not in base_names and m.parameters[n].vary]
+        assert added, (eff.name, shape)
+        new = ca.vertcat(*[m.p[m.parameters.index(n)] for n in added])
+        assert ca.depends_on(ca.vertcat(m.ode, m.y), new), (eff.name, shape)
+
+
+def test_a_plain_user_model_gets_the_generic_library_and_every_effect_embeds(plain):
+    """The EMPS case of issue 13: a model without sites scored zero candidates; now its roles carry them."""
+    spec = ModelSpec(load_system_file(plain))
+    model = spec.build()
+    lib = library_for(model, spec)
+    assert lib.names() == ("coulomb@v", "stribeck@v", "D.drag@v", "D.bias@v", "cubic@q", "delay@u", "lag@u",
+                           "deadzone@u", "saturation@u", "offset@q", "scale@q", "drift@q")
+    assert not any(n in lib for n in TRMS_EFFECTS.names())
+    base = set(model.parameters.names)
+    for eff in lib:
+        assert eff.role_bound and eff.binds is not None and eff.key
+        _new_params_enter(spec, eff, base)
+    assert lib["coulomb@v"].partners["D.drag@v"] and lib["delay@u"].partners["lag@u"]
+    assert lib["deadzone@u"].partners == {"coulomb@v": lib["deadzone@u"].partners["coulomb@v"]}
+    assert [e.acts_on for e in lib].count("input") == 4 and [e.acts_on for e in lib].count("output") == 3
+
+
+def test_process_and_rig_models_get_storage_and_coupling_effects():
+    spec = ModelSpec("rig.tanks")
+    lib = library_for(spec.build(), spec)
+    assert {"overflow@h1", "overflow@h2", "D.bias@h2", "coupling@u>h2", "delay@u", "offset@h2"} <= set(lib.names())
+    assert not any(n.startswith(("coulomb@", "cubic@")) for n in lib.names())  # no velocity in a tank
+    base = set(spec.build().parameters.names)
+    for eff in lib:
+        _new_params_enter(spec, eff, base)
+    arm = ModelSpec("rig.rotor_arm")
+    names = library_for(arm.build(), arm).names()
+    assert "coulomb@omega" in names and "cubic@theta" in names and "overflow@w" not in names  # hidden lag state
+
+
+def test_trms_effects_are_instances_of_the_generic_ones_and_not_duplicated():
+    t1 = LIBRARY["T1h"]
+    generic = coulomb_friction("omega_h", site="yaw")
+    assert (t1.key, t1.binds) == (generic.key, generic.binds) == ("coulomb", ("velocity", "omega_h"))
+    assert t1.spec({"width": 0.01}) == generic.spec({"width": 0.01})  # the same site entry
+    assert LIBRARY["T2"].binds == ("position", "alpha_h") and LIBRARY["D2h"].key == "drag"
+    spec = ModelSpec("trms.horizontal", terms=NOM)
+    lib = library_for(spec.build(), spec)
+    assert {"T1h", "T2", "T5h", "T6h", "T7h", "D1h", "D2h"} <= set(lib.names())
+    for dup in ("coulomb@omega_h", "cubic@alpha_h", "D.bias@omega_h", "D.drag@omega_h"):
+        assert dup not in lib  # the TRMS instance stands for the generic effect
+    assert "stribeck@omega_h" in lib and "delay@u_h" in lib
+    site_only = library_for(spec.build(), spec, generic=False)
+    assert site_only.names() == ("T1h", "T5h", "T6h", "T7h", "D1h", "D2h", "T2")
+    assert library_for(spec.build(), spec, generic=["delay"]).names()[-1] == "delay@u_h"
+    with pytest.raises(ModelError, match="unknown generic kind"):
+        library_for(spec.build(), spec, generic=["friction"])
+
+
+def test_grids_and_bounds_follow_the_data_scales(plain):
+    model = ModelSpec(load_system_file(plain)).build()
+    t = np.arange(0, 2, 0.01)
+    x = np.column_stack([0.1 * np.sin(t), 0.1 * np.cos(t)])
+    sc = signal_scales(model, t, x, u=np.full((t.size, 1), 2.0), y=x[:, :1])
+    lib = library_for(model, scales=sc)
+    rms_v = float(np.sqrt(np.mean(x[:, 1] ** 2)))
+    assert lib["coulomb@v"].grid["width"] == pytest.approx((0.003 * rms_v, 0.01 * rms_v, 0.03 * rms_v), rel=1e-2)
+    assert lib["delay@u"].grid["delay"] == pytest.approx((0.01, 0.02, 0.04, 0.08))  # 1, 2, 4, 8 samples
+    assert lib["saturation@u"].grid["level"] == pytest.approx((1.0, 1.4, 1.8))  # fractions of the peak input
+    unscaled = library_for(model)
+    assert unscaled["delay@u"].grid["delay"] == (0.02, 0.05, 0.1, 0.2)
+    # without a state trajectory the velocity scale is the RMS of d(measured position)/dt
+    from_y = signal_scales(model, t, u=np.full((t.size, 1), 2.0), y=x[:, :1])
+    assert from_y.size("v") == pytest.approx(rms_v, rel=1e-3) and from_y.size("q") == pytest.approx(sc.size("q"))
+
+
+def test_user_candidates_from_the_config_and_the_model_file(plain, tmp_path):
+    path = tmp_path / "withcands.py"
+    path.write_text(PLAIN + textwrap.dedent('''
+        CANDIDATES = [{"name": "cogging", "kind": "forcing.bias", "role": "velocity", "state": "v",
+                       "title": "magnet cogging (as a bias)", "decoy": True}]
+        '''))
+    spec = ModelSpec(load_system_file(path))
+    cands = [{"name": "spring", "kind": "stiffness.linear", "role": "position", "state": "q",
+              "grid": {"center": [0.0, 0.1]}, "partners": {"cubic@q": "large deflections"}}]
+    lib = library_for(spec.build(), spec, user_candidates=cands)
+    assert lib.names()[-2:] == ("cogging", "spring")
+    assert lib["cogging"].decoy and lib["spring"].shapes() == [{"center": 0.0}, {"center": 0.1}]
+    assert "k_spring_q" in lib["spring"].embed(spec, {"center": 0.1}).build().parameters
+    with pytest.raises(ModelError, match=r"model.candidates\[0\].state: model user.plain has no state 'x'"):
+        library_for(spec.build(), spec, user_candidates=[{**cands[0], "state": "x"}])
+    with pytest.raises(ModelError, match="candidate name\\(s\\) coulomb@v used twice"):
+        library_for(spec.build(), spec, user_candidates=[{**cands[0], "name": "coulomb@v"}])
+    with pytest.raises(ConfigError, match=r"model.candidates\[0\]: unknown stiffness term 'quartic'"):
+        effect_from_entry({**cands[0], "kind": "stiffness.quartic"}, "model.candidates[0]", error=ConfigError)
+    with pytest.raises(ConfigError, match=r"model.candidates\[0\].grid.center: expected a non-empty list"):
+        effect_from_entry({**cands[0], "grid": {"center": 0.1}}, "model.candidates[0]", error=ConfigError)
+
+
+def test_config_candidates_are_checked_at_load(tmp_path, plain):
+    import yaml
+
+    from trms_id.config import load_config
+
+    good = {"name": "c", "kind": "forcing.bias", "role": "velocity", "state": "v"}
+    cfg = {"model": {"file": str(plain), "candidates": [good]}, "data": {"train": ["x.csv"]}}
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    (tmp_path / "x.csv").write_text("t,u,q\n0,0,0\n")
+    assert load_config(p).model.candidates == (good,)
+    cfg["model"]["candidates"] = [{**good, "role": "speed"}]
+    p.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match=r"model.candidates\[0\].role: unknown role 'speed'"):
+        load_config(p)
+
+
+def test_effect_augments_a_built_model_and_round_trips_as_a_dict(plain):
+    model = ModelSpec(load_system_file(plain)).build()
+    lib = library_for(model)
+    aug = lib["delay@u"].augment(model, {"delay": 0.05})
+    assert "tau_d_u" in aug.parameters and aug.structure["effects"][0]["delay"] == 0.05
+    with pytest.raises(ModelError, match="bound to site 'yaw'"):
+        LIBRARY["T1h"].augment(build_model("trms.horizontal"))
+    d = lib["coulomb@v"].to_dict()
+    assert d["where"] == "velocity:v" and d["binds"] == ["velocity", "v"] and d["acts_on"] == "equation"
+
+
+@pytest.mark.slow
+def test_discovery_loop_finds_coulomb_friction_on_a_plain_user_model(plain):
+    """End to end with the discovery loop: EMPS-like data with Coulomb friction (the site model of
+    configs/models/emps.py, F_c = 20.4 N), nominal = the plain model without friction; the generic library
+    names coulomb@v and the refit recovers F_c/M."""
+    from trms_id.analysis.discovery import DiscoveryOptions, discover
+    from trms_id.analysis.discovery import ModelSpec as LoopSpec
+    from trms_id.data.synthetic import make_synthetic
+    from trms_id.effects import merge_scales
+    from trms_id.estimation import EstimationOptions, Experiment
+    from trms_id.integrators import IntegratorOptions
+
+    rk = IntegratorOptions("rk4", substeps=2)
+    truth = build_model(load_system_file(ROOT / "configs" / "models" / "emps.py"))
+    sigma = 2e-5
+    splits, k = {}, 0
+    for split, waves in {"train": [(1.0, 0.5), (0.7, 1.1)], "validation": [(0.9, 0.8)]}.items():
+        splits[split] = []
+        for amp, f in waves:
+            ds = make_synthetic(truth, inputs={"u": {"type": "sine", "amplitude": amp, "frequency": f}},
+                                true_params={"M": 95.0, "Fv": 203.5, "Fc": 20.4, "offset": 0.0}, duration=4.0,
+                                dt=0.01, noise={"q": {"sigma": sigma}}, seed=k, integrator=rk, name=f"{split}{k}")
+            k += 1
+            splits[split].append(Experiment(ds.name, ds.t, ds.columns(["u"]), ds.columns(["q"]), ("q",), {}, "all"))
+    spec = LoopSpec(load_system_file(plain))
+    model = spec.build()
+    scales = merge_scales([signal_scales(model, e.t, u=e.u, y=e.y) for e in splits["train"]])
+    res = discover(spec, model.parameters, splits, EstimationOptions(integrator=rk, shooting_interval=10,
+                                                                    noise_sigma={"q": sigma}),
+                   DiscoveryOptions(top_k=2, max_additions=1), library=library_for(model, spec, scales=scales))
+    assert res.found == ("coulomb@v",)
+    fitted = res.final_result.parameters.value_dict()
+    assert fitted["fc_v"] * fitted["M"] == pytest.approx(20.4, rel=0.1)  # F_c = (F_c/M)·M

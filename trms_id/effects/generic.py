@@ -46,8 +46,10 @@ def _make(*args: Any, acts_on: str = "equation", grid: dict | None = None, sign:
                  acts_on)
     over = dict(overrides or {})
     if over.get("site") is not None:
-        # The site-bound instance: the system's site carries the units; the role stays in ``binds``.
-        over = {"placement": {}, **over}
+        # The site-bound instance: the system's site carries the units (a torque, not an acceleration), so
+        # the bounds sized for the role's equation do not apply; the role stays in ``binds``.
+        term = {k: v for k, v in base["term"].items() if k not in ("upper", "bound", "scale")}
+        over = {"placement": {}, "term": term, **over}
     return replace(eff, **over) if over else eff
 
 

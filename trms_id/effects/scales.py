@@ -98,9 +98,47 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
     if u is not None:
         put(model.input_names, u)
     if y is not None:
-        put(tuple(outputs) if outputs is not None else model.output_names, y)
+        names = tuple(outputs) if outputs is not None else model.output_names
+        put(names, y)
+        if x is None:
+            _from_outputs(model, t, np.asarray(y, dtype=float).reshape(t.size, -1), names, rms, peak, rate)
     dt = float(np.median(np.diff(t))) if t.size > 1 else None
     return SignalScales(rms, peak, rate, dt)
+
+
+def _from_outputs(model: Model, t: np.ndarray, y: np.ndarray, names: Sequence[str], rms: dict, peak: dict,
+                  rate: dict) -> None:
+    """Without a state trajectory: states an output equals, and velocities as d(position)/dt.
+
+    A velocity's RMS is the RMS of the measured position's finite-difference derivative (dq/dt = v
+    exactly); the position's rate scale is the same number. Noise adds σ·√2/dt to that RMS, which is
+    small against any velocity a record worth fitting contains.
+    """
+    import casadi as ca
+
+    from ..models.roles import roles
+
+    r = roles(model)
+    for j, name in enumerate(names):
+        if name not in model.output_names:
+            continue
+        o = r.output(name)
+        if o.state is None or not o.direct:
+            continue
+        col = y[:, j]
+        ok = np.isfinite(col)
+        if ok.sum() < 3:
+            continue
+        rms.setdefault(o.state, float(np.sqrt(np.mean(col[ok] ** 2))))
+        peak.setdefault(o.state, float(np.max(np.abs(col[ok]))))
+        st = r.state(o.state)
+        if st.kind == "position" and st.partner is not None:
+            i, d = model.state_names.index(o.state), model.state_names.index(st.partner)
+            if bool(ca.is_equal(model.ode[i], model.x[d])):  # dq/dt = v exactly
+                dq = np.gradient(col[ok], t[ok])
+                rate.setdefault(o.state, float(np.sqrt(np.mean(dq ** 2))))
+                rms.setdefault(st.partner, rate[o.state])
+                peak.setdefault(st.partner, float(np.max(np.abs(dq))))
 
 
 def merge_scales(parts: Sequence[SignalScales]) -> SignalScales:

@@ -43,7 +43,9 @@ def declared_truth(loaded, model) -> dict[str, float] | None:
                 and json.dumps(jsonable(gen.get("terms")), sort_keys=True)
                 == json.dumps(jsonable(model.structure.get("terms")), sort_keys=True)
                 and json.dumps(jsonable(gen.get("add", [])), sort_keys=True)
-                == json.dumps(jsonable(model.structure.get("add", [])), sort_keys=True))
+                == json.dumps(jsonable(model.structure.get("add", [])), sort_keys=True)
+                and json.dumps(jsonable(gen.get("effects", [])), sort_keys=True)
+                == json.dumps(jsonable(model.structure.get("effects", [])), sort_keys=True))
 
     metas = [ds.meta for ds in loaded.datasets.get("train", [])]
     truths = [m.get("true_parameters") for m in metas]
