@@ -104,6 +104,19 @@ def test_roles_on_daes_time_scaled_and_mass_matrix_models():
     assert {v.state: v.partner for v in gyro.velocities} == {f"dtheta_{a}": f"theta_{a}" for a in "xyz"}
 
 
+def test_kinematic_chains_put_forces_at_the_end_and_oscillators_are_not_cycles():
+    tf = build_model("trms.tf")  # phase-variable form: x1' = x2, x2' = x3, a3·x3' = u − ...
+    r = roles(tf)
+    assert [(s.state, s.kind, s.acts_in) for s in r.states if s.state.startswith("xv")] == [
+        ("xv_1", "position", "xv_3"), ("xv_2", "position", "xv_3"), ("xv_3", "velocity", "xv_3")]
+    assert [(f.state, f.measured_state) for f in r.force_equations] == [("xv_3", "xv_1"), ("xh_2", "xh_1")]
+    aug = build_model("trms.tf", effects=[{"kind": "stiffness.cubic", "role": "position", "state": "xv_1"}])
+    k3 = aug.p[aug.parameters.index("k3_xv_1")]
+    assert [aug.state_names[i] for i in range(aug.nx) if ca.depends_on(aug.ode[i], k3)] == ["xv_3"]
+    free = roles(build_model("rig.msd", terms={"friction": "off"}, options={}))  # v' = (u − k·x)/m
+    assert free.state("v").kind == "velocity" and free.state("x").kind == "position"
+
+
 class _Implicit(System):
     """dx/dt = v, dv/dt = z − x with z³ + z = u: a DAE nonlinear in z (no explicit elimination)."""
 

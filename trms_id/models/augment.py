@@ -155,7 +155,7 @@ def _role_site(model: Model, r: ModelRoles, placement: Mapping[str, str], where:
         elif sr.kind == "position":
             signals.update(angle=name, position=name, rate=sr.partner, velocity=sr.partner)
             if role == "position":  # a position's force acts in its velocity's equation
-                target = sr.partner
+                target = sr.acts_in
         else:
             signals["level"] = name
         if "input" in placement:

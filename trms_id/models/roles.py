@@ -73,6 +73,9 @@ class StateRole:
         Outputs that measure this state.
     source : str
         ``declared`` (site or ``roles`` declaration) or ``derived`` (from the equations).
+    acts_in : str
+        The state whose equation a force on this state's role enters: the state itself, or for a
+        position the velocity at the end of its kinematic chain (dq/dt = v: the equation of v).
     """
 
     state: str
@@ -82,6 +85,11 @@ class StateRole:
     equation_unit: str
     measured_by: tuple[str, ...] = ()
     source: str = "derived"
+    acts_in: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.acts_in:
+            object.__setattr__(self, "acts_in", self.state)
 
     @property
     def measured(self) -> bool:
@@ -89,7 +97,8 @@ class StateRole:
 
     def to_dict(self) -> dict:
         return {"state": self.state, "index": self.index, "kind": self.kind, "partner": self.partner,
-                "equation_unit": self.equation_unit, "measured_by": list(self.measured_by), "source": self.source}
+                "equation_unit": self.equation_unit, "measured_by": list(self.measured_by), "source": self.source,
+                "acts_in": self.acts_in}
 
 
 @dataclass(frozen=True)
@@ -243,12 +252,12 @@ def _rate_partner(model: Model, row: ca.SX) -> int | None:
         return None
     d = deps[0]
     c = ca.jacobian(row, model.x[d])
-    if ca.depends_on(c, model.x):
-        return None  # nonlinear in x_d (e.g. q̇ = sin v): not a kinematic pair
-    rest = ca.simplify(row - c * model.x[d])
-    if not rest.is_zero():
+    if not c.is_constant():
+        # nonlinear in x_d (q̇ = sin v) or a parameter factor (v̇ = −(k/m)·x of an undamped oscillator):
+        # a kinematic equation has a fixed factor (1, or a time scale given as a number)
         return None
-    if c.is_constant() and float(ca.DM(c)) == 0.0:
+    rest = ca.simplify(row - c * model.x[d])
+    if not rest.is_zero() or float(ca.DM(c)) == 0.0:
         return None
     return d
 
@@ -316,7 +325,7 @@ def roles(model: Model) -> ModelRoles:
     derived_vel: dict[str, str] = {}
     for i in range(model.nx):
         d = _rate_partner(model, xdot[i])
-        if d is not None and d != i:
+        if d is not None and d != i and derived_vel.get(names[i]) != names[d]:  # x' = y, y' = −x: one pair
             derived_vel.setdefault(names[d], names[i])
     velocity_of: dict[str, str | None] = dict(derived_vel)
     source: dict[str, str] = {v: "derived" for v in derived_vel}
@@ -329,6 +338,24 @@ def roles(model: Model) -> ModelRoles:
             if q == s:
                 velocity_of[v] = None
     position_of = {q: v for v, q in velocity_of.items() if q is not None}
+    # A chain q → v → a (q̇ = v, v̇ = a, a canonical form): v's own equation is kinematic, so it is a position
+    # (of a), and forces on q act in the equation at the end of the chain.
+    for v in [v for v in velocity_of if v in position_of]:
+        del velocity_of[v]
+
+    def chain_end(q: str) -> str:
+        seen = {q}
+        while q in position_of and position_of[q] not in seen:
+            q = position_of[q]
+            seen.add(q)
+        return q
+
+    def back_chain(v: str) -> list[str]:
+        out, q = [], velocity_of.get(v)
+        while q is not None and q not in out and q != v:
+            out.append(q)
+            q = next((p for p, w in position_of.items() if w == q), None)
+        return out
 
     # Outputs: the single state each depends on (through z eliminated).
     out_roles = []
@@ -349,16 +376,19 @@ def roles(model: Model) -> ModelRoles:
 
     state_roles = []
     for i, s in enumerate(model.states):
+        acts_in = s.name
         if s.name in velocity_of:
             kind, partner = "velocity", velocity_of[s.name]
             src = source[s.name]
         elif s.name in position_of:
             kind, partner = "position", position_of[s.name]
-            src = source[position_of[s.name]]
+            src = source.get(position_of[s.name], "derived")
+            acts_in = chain_end(s.name)
         else:
             kind, partner = "storage", None
             src = "declared" if s.name in decl_sto else "derived"
-        state_roles.append(StateRole(s.name, i, kind, partner, per_second(s.unit), tuple(measured.get(s.name, ())), src))
+        state_roles.append(StateRole(s.name, i, kind, partner, per_second(s.unit), tuple(measured.get(s.name, ())),
+                                     src, acts_in))
 
     inputs = []
     for k, u in enumerate(model.inputs):
@@ -370,7 +400,8 @@ def roles(model: Model) -> ModelRoles:
     by_name = {r.state: r for r in state_roles}
     for r in state_roles:
         if r.kind == "velocity":
-            obs = by_name[r.partner] if r.partner is not None and by_name[r.partner].measured else (r if r.measured else None)
+            # observed through a measured position along its chain (the nearest), else measured itself
+            obs = next((by_name[q] for q in back_chain(r.state) if by_name[q].measured), r if r.measured else None)
         elif r.kind == "storage":
             obs = r if r.measured else None
         else:
