@@ -445,6 +445,12 @@ def test_models_shows_a_user_model_file_with_its_roles(plain_file, capsys):
     assert main(["models", str(plain_file), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)[0]
     assert d["roles"]["force_equations"][0]["state"] == "v"
+    assert main(["models", str(plain_file), "--effects"]) == 0
+    out = capsys.readouterr().out
+    assert "effects     12 candidates" in out and "coulomb@v" in out and "velocity:v" in out
+    assert main(["models", "rig.tanks", "--effects", "--json"]) == 0
+    names = [e["name"] for e in json.loads(capsys.readouterr().out)[0]["effects"]]
+    assert "overflow@h1" in names and "coulomb@h1" not in names
     assert main(["models", "no/such/model.py"]) == 2
     assert "does not exist" in capsys.readouterr().err
 

@@ -76,6 +76,14 @@ def cmd_models(args) -> int:
         if terms:
             default = set(build_model(system, options=options).parameters.names)
             d["brought_by_terms"] = [p.name for p in model.parameters if p.name not in default]
+        if getattr(args, "effects", False):
+            from ..effects import library_for
+            from ..models.registry import ModelSpec
+
+            lib = library_for(model, ModelSpec(system, terms, (), options))
+            d["effects"] = [{"name": e.name, "title": e.title, "where": e.where, "acts_on": e.acts_on,
+                             "shapes": len(e.shapes()), "decoy": e.decoy, "entry": e.spec(e.shapes()[0])}
+                            for e in lib]
         described.append((d, roles(model)))
     if args.json:
         _print(json.dumps([d for d, _ in described], indent=2, ensure_ascii=False))
@@ -92,6 +100,11 @@ def cmd_models(args) -> int:
         if "brought_by_terms" in d:
             _print("  brought by  " + (", ".join(d["brought_by_terms"]) or "no new parameters")
                    + f"  ({', '.join(f'{k}={v}' for k, v in terms_raw.items())})")
+        if "effects" in d:
+            _print(f"  effects     {len(d['effects'])} candidates (name — where, grid points)")
+            for e in d["effects"]:
+                _print(f"    {e['name']:<22} {e['where']:<18} {e['shapes']:>2}  {e['title']}"
+                       + ("  [decoy]" if e["decoy"] else ""))
         _print("  parameters")
         for p in d["parameters"]:
             flag = "" if p["vary"] else " (fixed)"

@@ -27,6 +27,8 @@ def _parser() -> argparse.ArgumentParser:
                         "parameters the choice brings")
     m.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="a model option (repeatable; VALUE read as YAML, e.g. n_tanks=3)")
+    m.add_argument("--effects", action="store_true",
+                   help="also list the candidate effects trms-id discover may try on the model (its library)")
     m.add_argument("--json", action="store_true", help="machine-readable output")
 
     s = sub.add_parser("simulate", help="simulate a model from a simulation config and write a canonical dataset")

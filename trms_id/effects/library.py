@@ -8,7 +8,7 @@ from typing import Any, Collection, Mapping, Sequence
 from ..errors import ModelError, TrmsIdError
 from ..models.augment import PLACEMENT_KEYS, parse_effect
 from ..models.base import Model
-from ..models.roles import ModelRoles, roles
+from ..models.roles import ModelRoles, declarations, roles
 from ..models.terms import make_term, parse_qualified
 from . import generic as g
 from .base import Effect, EffectLibrary
@@ -173,7 +173,7 @@ def effect_from_entry(entry: Any, where: str, error: type[TrmsIdError] = ModelEr
 def _check_against(model: Model, eff: Effect, where: str) -> None:
     """A candidate's placement must exist in the model (the role-bound ones are embedded once to check)."""
     if eff.site is not None:
-        sites = model.structure.get("sites") or {}
+        sites = declarations(model).get("sites") or {}
         if eff.site not in sites:
             raise ModelError(f"{where}.at: model {model.name} has no site {eff.site!r} "
                              f"(sites: {', '.join(sites) or 'none'})")
@@ -191,7 +191,7 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
     Parameters
     ----------
     model : Model
-        The nominal model (built; its declared sites, roles and file candidates are in its structure).
+        The nominal model (built; its declared sites, roles and file candidates come with it, :func:`~trms_id.models.roles.declarations`).
     spec : ModelSpec, optional
         The spec that built ``model``; when given, each site-bound built-in effect is embedded once and
         dropped if the system cannot take it (a term reading a signal the site lacks).
@@ -211,7 +211,7 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
         of them (same ``key`` and ``binds``), then the model file's ``CANDIDATES``, then ``user_candidates``.
     """
     r = roles(model)
-    sites = model.structure.get("sites") or {}
+    sites = declarations(model).get("sites") or {}
     chosen: list[Effect] = []
     for eff in builtin if builtin is not None else builtin_effects():
         if eff.site not in sites:
@@ -229,7 +229,7 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
         for eff in role_effects(model, r, scales, kinds):
             if (eff.key, eff.binds) not in covered:
                 chosen.append(eff)
-    extra = [(c, f"model {model.name}: CANDIDATES[{i}]") for i, c in enumerate(model.structure.get("candidates") or ())]
+    extra = [(c, f"model {model.name}: CANDIDATES[{i}]") for i, c in enumerate(declarations(model).get("candidates") or ())]
     extra += [(c, f"model.candidates[{i}]") for i, c in enumerate(user_candidates)]
     for entry, where in extra:
         eff = effect_from_entry(entry, where)

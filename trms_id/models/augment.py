@@ -40,7 +40,7 @@ import casadi as ca
 from ..errors import ModelError
 from ..params import ParameterSet
 from .base import Model, ModelBuilder, Site
-from .roles import ModelRoles, per_second, roles
+from .roles import ModelRoles, declarations, per_second, roles
 from .terms import make_term, parse_qualified
 
 #: Roles an addition can name, and the placement key each needs.
@@ -305,6 +305,7 @@ def _assemble(model: Model, b: AugmentBuilder, labels: dict[str, str], entries: 
                 outputs=model.outputs, parameters=ParameterSet(tuple(model.parameters) + tuple(new_params)),
                 structure=structure, signals=signals, description=model.description,
                 terms={**model.terms, **labels})
+    out.declared = dict(declarations(model))
     allowed = {ca.SX(s).name() for s in ca.symvar(ca.vertcat(out.x, out.z, out.u, out.p))}
     for label, expr in (("ode", out.ode), ("alg", out.alg), ("outputs", out.y)):
         stray = [s.name() for s in ca.symvar(expr) if s.name() not in allowed]

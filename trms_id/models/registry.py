@@ -185,20 +185,22 @@ def build_model(
         "terms": {slot: (t.to_dict() if t is not None else "off") for slot, t in choices.items()},
         "add": [copy.deepcopy(dict(e)) for _, e in site_adds],
         "options": resolved_options,
-        # Declared sites and roles, so that roles(model) and the effect library need only the model.
-        "sites": {n: {"channel": s.channel, **dict(s.signals)} for n, s in system.sites.items()},
     }
-    declared = getattr(system, "roles", None)
-    if declared is not None:
+    # What the system declares besides its equations (sites, roles, candidate effects), so that roles(model)
+    # and the effect library need only the model. Kept out of ``structure``, which records the configuration.
+    declared: dict[str, Any] = {"sites": {n: {"channel": s.channel, **dict(s.signals)} for n, s in system.sites.items()}}
+    roles_decl = getattr(system, "roles", None)
+    if roles_decl is not None:
         from .roles import validate_declaration
 
-        structure["roles"] = validate_declaration(declared, f"model {system.name}: roles")
+        declared["roles"] = validate_declaration(roles_decl, f"model {system.name}: roles")
     candidates = getattr(system, "candidates", None)
     if candidates is not None:
         if not isinstance(candidates, (list, tuple)) or not all(isinstance(c, Mapping) for c in candidates):
             raise ModelError(f"model {system.name}: CANDIDATES must be a list of candidate mappings")
-        structure["candidates"] = [copy.deepcopy(dict(c)) for c in candidates]
+        declared["candidates"] = [copy.deepcopy(dict(c)) for c in candidates]
     model = b.build(description=system.description, structure=structure)
+    model.declared = declared
     if effects:
         from .augment import augment
 

@@ -266,15 +266,24 @@ def _depends(expr: ca.SX, sym: ca.SX) -> bool:
     return bool(expr.numel()) and bool(ca.depends_on(expr, sym))
 
 
+def declarations(model: Model) -> Mapping[str, Any]:
+    """What the model's system declared: ``sites`` (name → channel and signals), ``roles``, ``candidates``.
+
+    Set by :func:`~trms_id.models.registry.build_model` (and carried over by ``augment``); empty for a
+    model built some other way.
+    """
+    return getattr(model, "declared", None) or {}
+
+
 def _declared(model: Model) -> tuple[dict[str, str | None], set[str], dict[str, str | None]]:
     """Velocities (→ position), storages and output → state from the model's declared sites and roles."""
     states = set(model.state_names)
     vel: dict[str, str | None] = {}
-    for site in (model.structure.get("sites") or {}).values():
+    for site in (declarations(model).get("sites") or {}).values():
         rate, angle = site.get("rate"), site.get("angle")
         if rate in states:
             vel.setdefault(rate, angle if angle in states and angle != rate else None)
-    decl = model.structure.get("roles") or {}
+    decl = declarations(model).get("roles") or {}
     where = f"model {model.name}: roles"
     if not isinstance(decl, Mapping):
         raise ModelError(f"{where}: expected a mapping with keys {', '.join(DECLARATION_KEYS)}")
@@ -441,5 +450,5 @@ def validate_declaration(decl: Any, where: str) -> dict:
     return out
 
 
-__all__ = ["DECLARATION_KEYS", "ForceEquation", "InputRole", "ModelRoles", "OutputRole", "StateRole", "per_second",
+__all__ = ["DECLARATION_KEYS", "declarations", "ForceEquation", "InputRole", "ModelRoles", "OutputRole", "StateRole", "per_second",
            "roles", "validate_declaration"]
