@@ -26,7 +26,6 @@ from trms_id.data.synthetic import make_synthetic
 from trms_id.errors import ConfigError, ModelError
 from trms_id.estimation import EstimationOptions, Experiment, estimate
 from trms_id.integrators import IntegratorOptions
-from trms_id.models.augment import augment
 from trms_id.models.base import ModelBuilder, System
 from trms_id.models.registry import ModelSpec, build_model, load_system_file
 from trms_id.models.roles import roles

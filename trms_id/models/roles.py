@@ -38,8 +38,6 @@ from .base import Model
 #: Keys of an explicit ``roles`` declaration.
 DECLARATION_KEYS = ("velocities", "storages", "outputs")
 
-ROLE_KINDS = ("velocity", "position", "storage")
-
 
 def per_second(unit: str) -> str:
     """The unit of d(signal)/dt: ``rad`` → ``rad/s``, ``m/s`` → ``m/s²``, ``-`` → ``1/s``."""
