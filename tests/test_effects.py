@@ -168,7 +168,8 @@ def test_trms_effects_are_instances_of_the_generic_ones_and_not_duplicated():
     assert t1.spec({"width": 0.01}) == generic.spec({"width": 0.01})  # the same site entry
     assert LIBRARY["T2"].binds == ("position", "alpha_h") and LIBRARY["D2h"].key == "drag"
     spec = ModelSpec("trms.horizontal", terms=NOM)
-    lib = library_for(spec.build(), spec)
+    assert library_for(spec.build(), spec).names() == ("T1h", "T5h", "T6h", "T7h", "D1h", "D2h", "T2")  # auto
+    lib = library_for(spec.build(), spec, generic=True)
     assert {"T1h", "T2", "T5h", "T6h", "T7h", "D1h", "D2h"} <= set(lib.names())
     for dup in ("coulomb@omega_h", "cubic@alpha_h", "D.bias@omega_h", "D.drag@omega_h"):
         assert dup not in lib  # the TRMS instance stands for the generic effect
@@ -178,6 +179,8 @@ def test_trms_effects_are_instances_of_the_generic_ones_and_not_duplicated():
     assert library_for(spec.build(), spec, generic=["delay"]).names()[-1] == "delay@u_h"
     with pytest.raises(ModelError, match="unknown generic kind"):
         library_for(spec.build(), spec, generic=["friction"])
+    gyro = ModelSpec("gyro.nonlinear", options={"time_scale": 1e-5, "drive": "ideal"})
+    assert library_for(gyro.build(), gyro).names() == ("G1", "G2", "G3", "G4", "G5", "RB", "DG1")
 
 
 def test_grids_and_bounds_follow_the_data_scales(plain):

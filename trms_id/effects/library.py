@@ -184,7 +184,7 @@ def _check_against(model: Model, eff: Effect, where: str) -> None:
 
 
 def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
-                scales: SignalScales | None = None, generic: bool | Collection[str] = True,
+                scales: SignalScales | None = None, generic: bool | str | Collection[str] = "auto",
                 builtin: EffectLibrary | None = None) -> EffectLibrary:
     """The effects applicable to ``model`` (discovery.md §5), each knowing how to embed itself.
 
@@ -199,8 +199,11 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
         Config candidates (``model.candidates`` entries or :class:`Effect` objects).
     scales : SignalScales, optional
         Typical magnitudes from the data: generic grids and bounds are sized from them.
-    generic : bool or collection of str
-        Include the generic role effects (all, none, or these :data:`GENERIC_KINDS`).
+    generic : "auto", bool or collection of str
+        Include the generic role effects: ``"auto"`` (default) when no built-in site effect applies — a
+        system with its own library (the TRMS, the gyro, a user model declaring their sites) keeps it, any
+        other model gets the generic library —, ``True`` always (all kinds), ``False`` never, or only
+        these :data:`GENERIC_KINDS`.
     builtin : EffectLibrary, optional
         Site-bound effects to consider (default :func:`builtin_effects`), kept where the model has the site.
 
@@ -224,6 +227,10 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
                 continue
         chosen.append(eff)
     covered = {(e.key, e.binds) for e in chosen if e.key and e.binds}
+    if generic == "auto":
+        generic = not chosen
+    elif isinstance(generic, str):
+        raise ModelError(f"effect library: generic must be 'auto', true, false or a list of kinds, got {generic!r}")
     if generic:
         kinds = None if generic is True else tuple(generic)
         for eff in role_effects(model, r, scales, kinds):
