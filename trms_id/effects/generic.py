@@ -130,7 +130,8 @@ def overflow(storage: str, scales: SignalScales = _NO_SCALES, **overrides) -> Ef
                  {"kind": "storage.overflow", "width": float(f"{0.02 * h:.3g}"), "upper": float(f"{1e3 * k:.3g}"),
                   "scale": float(f"{0.1 * k:.3g}")},
                  {"role": "storage", "state": storage}, ("storage", storage), "overflow",
-                 grid={"level": _rel((0.5, 0.7, 0.9), h)}, sign="k ≥ 0 (outflow)", overrides=overrides)
+                 # the level is unknown and a nominal fit without the overflow overshoots it: a wide grid
+                 grid={"level": _rel((0.3, 0.45, 0.6, 0.75, 0.9), h)}, sign="k ≥ 0 (outflow)", overrides=overrides)
 
 
 # --- inputs ---------------------------------------------------------------------------------------

@@ -198,7 +198,9 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
     user_candidates : sequence
         Config candidates (``model.candidates`` entries or :class:`Effect` objects).
     scales : SignalScales, optional
-        Typical magnitudes from the data: generic grids and bounds are sized from them.
+        Typical magnitudes from the data: generic grids and bounds are sized from them. Compute them
+        from a state trajectory at the nominal fit (discovery's smoothed x̂, or the fitted free run):
+        the levels of unmeasured storages are known only through the model.
     generic : "auto", bool or collection of str
         Include the generic role effects: ``"auto"`` (default) when no built-in site effect applies — a
         system with its own library (the TRMS, the gyro, a user model declaring their sites) keeps it, any
