@@ -23,7 +23,7 @@ Pure NumPy/SciPy; no model or estimator import, so the functions can be checked 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -34,7 +34,8 @@ from ..errors import ConfigError
 
 LRV_METHODS = ("newey_west", "batch_means", "prewhiten")
 BANDWIDTH_RULES = ("andrews", "nw1994")
-BASES = ("score", "residual")
+BASES = ("residual", "score")
+REFERENCES = ("F", "chi2")
 ADJUST_METHODS = ("bonferroni", "holm")
 
 
@@ -91,16 +92,9 @@ def _newey_west(x: np.ndarray, lag: int, demean: bool) -> float:
     return float(g[0] + 2.0 * np.sum(w * g[1:]))
 
 
-def _batch_means(x: np.ndarray, batches: int, demean: bool) -> float:
-    n = x.size
-    b = n // batches
-    if b < 1:
-        raise ConfigError(f"batches: {batches} batches need at least {batches} samples, got {n}")
-    x = x[n - b * batches:]  # drop the first samples (transient side), keep equal batch lengths
-    m = x.reshape(batches, b).mean(axis=1)
-    if demean:
-        return float(b * np.var(m, ddof=1))
-    return float(b * np.mean(m ** 2))
+def _kernel_relvar(lag: int, n: int) -> float:
+    """Relative variance Var(σ̂²)/σ⁴ of a Bartlett-window estimate: (4/3)·L/N (Andrews 1991), at least 2/N."""
+    return max(2.0, 4.0 * lag / 3.0) / n
 
 
 def _burg(x: np.ndarray, max_order: int) -> tuple[list[np.ndarray], np.ndarray]:
@@ -113,16 +107,19 @@ def _burg(x: np.ndarray, max_order: int) -> tuple[list[np.ndarray], np.ndarray]:
     f = x[1:].copy()
     b = x[:-1].copy()
     a = np.zeros(0)
-    e = float(np.mean(x ** 2))
+    e = float(x @ x) / x.size
     coefs, var = [a], [e]
-    for _ in range(max_order):
-        den = float(f @ f + b @ b)
+    for m in range(max_order):
+        den = float(f @ f) + float(b @ b)
         if den <= 0.0:
             break
         k = 2.0 * float(f @ b) / den
-        a = np.r_[a - k * a[::-1], k]
+        nxt = np.empty(m + 1)
+        nxt[:m] = a - k * a[::-1]
+        nxt[m] = k
+        a = nxt
         e *= 1.0 - k * k
-        f, b = (f - k * b)[1:], (b - k * f)[:-1]
+        f, b = f[1:] - k * b[1:], b[:-1] - k * f[:-1]
         coefs.append(a)
         var.append(e)
         if f.size < 2:
@@ -139,27 +136,83 @@ def _ar_select(x: np.ndarray, order: int | None, max_order: int) -> np.ndarray:
     return coefs[int(np.argmin(aic))]
 
 
-def _prewhiten(x: np.ndarray, order: int | None, max_order: int | None, demean: bool, rule: str | int) -> float:
+@dataclass(frozen=True)
+class LongRunVariance:
+    """A long-run-variance estimate with its approximate degrees of freedom.
+
+    Attributes
+    ----------
+    value : float
+        σ̂²_LR (unit of the series squared); ``inf`` when a prewhitening filter has a unit root.
+    dof : float
+        ν of the approximation σ̂²_LR/σ²_LR ≈ χ²_ν/ν: B − 1 for B batch means; 2/Var(log σ̂²_LR) otherwise, by
+        the delta method — for ``prewhiten`` from the AR coefficients' covariance σ̂²_u·Γ̂_p⁻¹/N (the sum of
+        AR coefficients near 1 makes ν small: the data then say little about the long-run variance), for
+        Newey–West from the Bartlett window's (4/3)·L/N.
+    gamma0 : float
+        Sample variance γ̂(0) of the series (about its mean when demeaned).
+    n : int
+        Number of samples.
+    method : str
+        Estimator.
+    bandwidth : int or None
+        Bartlett truncation lag (of the innovations for ``prewhiten``).
+    order : int or None
+        AR order of ``prewhiten``.
+    """
+
+    value: float
+    dof: float
+    gamma0: float
+    n: int
+    method: str
+    bandwidth: int | None = None
+    order: int | None = None
+
+    @property
+    def effective_sample_size(self) -> float:
+        """N·γ̂(0)/σ̂²_LR bounded to [1, N]."""
+        if self.gamma0 == 0.0 or not self.value > 0:
+            return float(self.n)
+        return float(np.clip(self.n * self.gamma0 / self.value, 1.0, self.n))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _prewhiten(x: np.ndarray, order: int | None, max_order: int | None, rule: str | int) -> LongRunVariance:
     n = x.size
-    if demean:
-        x = x - x.mean()
     if max_order is None:
         max_order = int(min(math.floor(12.0 * (n / 100.0) ** 0.25), n // 10))  # Schwert (1989) rule
     a = _ar_select(x, order, max_order)
-    u = lfilter(np.r_[1.0, -a], [1.0], x)[a.size:]
-    # Andrews–Monahan: the AR filter takes the bulk of the colour; a short Bartlett window on its
-    # innovations takes what is left, and 1/(1 − Σa)² recolours to frequency zero.
-    lrv_u = _newey_west(u, bandwidth(u, rule, demean=False), demean=False)
-    denom = (1.0 - float(np.sum(a))) ** 2
+    p = a.size
+    u = lfilter(np.r_[1.0, -a], [1.0], x)[p:]
+    # Andrews–Monahan: the AR filter takes the bulk of the colour; a Bartlett window on its innovations
+    # takes what is left, and 1/(1 − Σa)² recolours to frequency zero.
+    lag = bandwidth(u, rule, demean=False)
+    lrv_u = max(_newey_west(u, lag, demean=False), 0.0)
+    big_a = 1.0 - float(np.sum(a))
+    relvar = _kernel_relvar(lag, u.size)
+    if p:
+        g = autocovariance(x, p - 1, demean=False)
+        gamma = g[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
+        try:
+            var_sum = float(np.mean(u ** 2)) * float(np.sum(np.linalg.solve(gamma, np.ones(p)))) / n
+        except np.linalg.LinAlgError:
+            var_sum = math.inf
+        relvar += 4.0 * max(var_sum, 0.0) / big_a ** 2 if big_a > 0 else math.inf
     # Burg's fit is stationary, so 1 − Σa > 0; it is tiny near a unit root (a drift), where the LRV is
-    # huge and the effective sample size falls to its lower bound of 1.
-    return float(lrv_u / denom) if denom > 0.0 else math.inf
+    # huge, its dof small, and the effective sample size falls to its lower bound of 1.
+    value = lrv_u / big_a ** 2 if big_a > 0 else math.inf
+    return LongRunVariance(float(value), float(2.0 / relvar) if relvar > 0 else float(n), float(np.mean(x ** 2)),
+                           n, "prewhiten", lag, p)
 
 
-def long_run_variance(e: np.ndarray, method: str = "prewhiten", *, bandwidth_rule: str | int = "andrews",
-                      batches: int = 10, order: int | None = None, max_order: int | None = None,
-                      demean: bool = True) -> float:
-    """Long-run variance σ²_LR = Σ_{k=−∞}^{∞} γ(k) of a stationary series (unit of ``e`` squared).
+def estimate_long_run_variance(e: np.ndarray, method: str = "prewhiten", *,
+                               bandwidth_rule: str | int = "andrews", batches: int = 10,
+                               order: int | None = None, max_order: int | None = None,
+                               demean: bool = True) -> LongRunVariance:
+    """Long-run variance σ²_LR = Σ_{k=−∞}^{∞} γ(k) of a stationary series, with its degrees of freedom.
 
     Parameters
     ----------
@@ -168,7 +221,7 @@ def long_run_variance(e: np.ndarray, method: str = "prewhiten", *, bandwidth_rul
     method : {"newey_west", "batch_means", "prewhiten"}
         ``"newey_west"``: Bartlett-kernel sum of autocovariances up to the lag ``bandwidth_rule`` gives;
         ``"batch_means"``: ``batches`` contiguous batches of length b, σ²_LR = b·Var(batch mean);
-        ``"prewhiten"``: AR(p) fit (p by AIC up to ``max_order``, or ``order``), Bartlett window on its
+        ``"prewhiten"``: Burg AR(p) fit (p by AIC up to ``max_order``, or ``order``), Bartlett window on its
         innovations, recoloured by 1/(1 − Σa)² (Andrews & Monahan 1992).
     bandwidth_rule : {"andrews", "nw1994"} or int
         See :func:`bandwidth` (Newey–West, and the innovations' window of ``prewhiten``).
@@ -177,47 +230,55 @@ def long_run_variance(e: np.ndarray, method: str = "prewhiten", *, bandwidth_rul
     order, max_order : int, optional
         AR order of ``prewhiten`` (default: AIC up to the Schwert rule 12·(N/100)^{1/4}, ≤ N/10).
     demean : bool
-        Remove the sample mean first (False for a score series whose mean is zero by construction).
+        Remove the sample mean first.
 
     Returns
     -------
-    float
-        σ²_LR ≥ 0 (``inf`` for a unit root found by ``prewhiten``); 0 for a constant series.
+    LongRunVariance
     """
     x = np.asarray(e, dtype=float).ravel()
-    if x.size < 2:
-        raise ConfigError(f"long_run_variance: need at least 2 samples, got {x.size}")
+    n = x.size
+    if n < 2:
+        raise ConfigError(f"long_run_variance: need at least 2 samples, got {n}")
     if not np.all(np.isfinite(x)):
         raise ConfigError("long_run_variance: the series has non-finite values")
+    if demean:
+        x = x - x.mean()
+    g0 = float(np.mean(x ** 2))
     if method == "newey_west":
-        return max(_newey_west(x, bandwidth(x, bandwidth_rule, demean=demean), demean), 0.0)
+        lag = bandwidth(x, bandwidth_rule, demean=False)
+        return LongRunVariance(max(_newey_west(x, lag, False), 0.0), 2.0 / _kernel_relvar(lag, n), g0, n,
+                               method, lag)
     if method == "batch_means":
         if isinstance(batches, bool) or not isinstance(batches, (int, np.integer)) or batches < 2:
             raise ConfigError(f"batches: must be an integer ≥ 2, got {batches!r}")
-        return _batch_means(x, int(batches), demean)
+        b = n // int(batches)
+        if b < 1:
+            raise ConfigError(f"batches: {batches} batches need at least {batches} samples, got {n}")
+        m = x[n - b * batches:].reshape(int(batches), b).mean(axis=1)  # drop the first samples if N % B ≠ 0
+        value = b * (float(np.var(m, ddof=1)) if demean else float(np.mean(m ** 2)))
+        return LongRunVariance(value, float(batches - 1 if demean else batches), g0, n, method)
     if method == "prewhiten":
-        return max(_prewhiten(x, order, max_order, demean, bandwidth_rule), 0.0)
+        r = _prewhiten(x, order, max_order, bandwidth_rule)
+        return replace(r, gamma0=g0)
     raise ConfigError(f"long_run_variance: unknown method {method!r} (choose from {', '.join(LRV_METHODS)})")
+
+
+def long_run_variance(e: np.ndarray, method: str = "prewhiten", **tuning: Any) -> float:
+    """σ̂²_LR of :func:`estimate_long_run_variance` (unit of ``e`` squared); ``tuning`` as there."""
+    return estimate_long_run_variance(e, method, **tuning).value
 
 
 def effective_sample_size(e: np.ndarray, method: str = "prewhiten", **tuning: Any) -> float:
     """N·γ̂(0)/σ̂²_LR bounded to [1, N]: the number of independent samples with the same variance of the mean.
 
-    ``tuning`` goes to :func:`long_run_variance` (unknown keys raise). A white series gives ≈ N; an AR(1)
-    series with pole φ gives ≈ N·(1 − φ)/(1 + φ).
+    ``tuning`` goes to :func:`estimate_long_run_variance` (unknown keys raise). A white series gives ≈ N; an
+    AR(1) series with pole φ gives ≈ N·(1 − φ)/(1 + φ).
     """
     x = np.asarray(e, dtype=float).ravel()
-    n = x.size
-    if n < 2:
-        return float(max(n, 1))
-    demean = tuning.get("demean", True)
-    g0 = float(np.mean((x - x.mean()) ** 2)) if demean else float(np.mean(x ** 2))
-    if g0 == 0.0:
-        return float(n)
-    lrv = long_run_variance(x, method, **tuning)
-    if not lrv > 0:
-        return float(n)
-    return float(np.clip(n * g0 / lrv, 1.0, n))
+    if x.size < 2:
+        return float(max(x.size, 1))
+    return estimate_long_run_variance(x, method, **tuning).effective_sample_size
 
 
 # --- likelihood-ratio test -------------------------------------------------------------------------
@@ -229,25 +290,28 @@ class LRTest:
     Attributes
     ----------
     stat : float
-        Σ_e n_eff,e·n_out,e·log(RSS_null,e/RSS_alt,e) (``"residual"`` basis) or the Gaussian LR divided by the
-        variance-inflation factor κ of the fit's change (``"score"`` basis); ``inf`` when the null fit is
-        non-finite and the alternative finite.
+        The Gaussian LR with each experiment's sample count replaced by its effective sample size
+        (Σ_e n_eff,e·n_out,e·log(RSS_null,e/RSS_alt,e)); ``inf`` when the null fit is non-finite and the
+        alternative finite.
     df : int
         Number of added parameters k.
     p : float
-        Upper tail of the reference distribution (χ²_k, or k·F(k, ν) for batch means).
+        Upper tail of the reference: k·F(k, ν) (default) or χ²_k.
     lr_white : float
         The same statistic with every sample counted (Σ_e N_e·n_out,e·log(RSS_null/RSS_alt)).
     n : int
         Number of samples (time points) over the experiments.
     n_eff : float
-        Effective number of samples used, Σ_e n_eff,e, in [1, n].
+        Σ_e n_eff,e, in [1, n].
     basis, method : str
         How n_eff was computed (see :func:`lr_test`).
     reference : str
-        ``"chi2"`` or ``"F"``; ``reference_dof`` is ν of the F reference (None for χ²).
+        ``"F"`` or ``"chi2"``.
+    reference_dof : float or None
+        ν of the F reference: the degrees of freedom of the long-run-variance estimates, pooled over
+        outputs and experiments by Satterthwaite's rule (None for χ²).
     per_experiment : mapping name -> dict
-        rss_null, rss_alt, n, n_eff of each experiment.
+        rss_null, rss_alt, n, n_eff, dof of each experiment.
     """
 
     stat: float
@@ -258,7 +322,7 @@ class LRTest:
     n_eff: float
     basis: str
     method: str
-    reference: str = "chi2"
+    reference: str = "F"
     reference_dof: float | None = None
     per_experiment: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
@@ -279,8 +343,16 @@ def _as_2d(r: Any, name: str, side: str) -> np.ndarray:
     return a
 
 
+def _satterthwaite(weights: Sequence[float], dofs: Sequence[float]) -> float:
+    """ν of Σ w_i·X_i with X_i ~ χ²_{ν_i}/ν_i independent: (Σ w)²/Σ(w²/ν)."""
+    w = np.asarray(weights, dtype=float)
+    v = np.asarray(dofs, dtype=float)
+    den = float(np.sum(w ** 2 / v))
+    return float(np.sum(w) ** 2 / den) if den > 0 else math.inf
+
+
 def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: int, *,
-            basis: str = "score", method: str = "prewhiten", **tuning: Any) -> LRTest:
+            basis: str = "residual", method: str = "prewhiten", reference: str = "F", **tuning: Any) -> LRTest:
     """Likelihood-ratio test of an augmented fit against its nominal, sample counts corrected for colour.
 
     Parameters
@@ -290,19 +362,21 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
         divided by its noise σ (dimensionless), on the same experiments and samples.
     df : int
         Number of parameters the alternative adds (k ≥ 1).
-    basis : {"score", "residual"}
-        ``"residual"``: n_eff,e = N_e·γ̂₀/σ̂²_LR of the alternative's residual (the residual's spectrum at
-        frequency zero; conservative when the tested effect varies faster than the noise). ``"score"``: the
-        Gaussian LR divided by κ = Var̂(Σ_t s_t)/(σ̂²·Σ_t d_t²), s_t = Σ_o d_{t,o}·e_alt,t,o and
-        d = e_null − e_alt, i.e. the variance of the score in the direction the fit actually moved (a HAC
-        score test: for k = 1 and a linear model d is proportional to the candidate's sensitivity, so κ is
-        the noise spectrum weighted by where the effect lives; for k > 1 it is the inflation along the fitted
-        direction).
+    basis : {"residual", "score"}
+        ``"residual"``: n_eff,e = N_e·γ̂₀/σ̂²_LR of the alternative's residual (its spectrum at frequency
+        zero; exact when the tested effect varies slowly against the noise's correlation time, conservative
+        when it varies faster). ``"score"``: N_e/κ_e with κ_e = Var̂(Σ_t s_t)/(σ̂²·Σ_t d_t²),
+        s_t = Σ_o d_{t,o}·e_alt,t,o and d = e_null − e_alt — the variance of the score along the direction
+        the fit moved (a HAC Wald test; for k = 1 and a linear model d is proportional to the candidate's
+        sensitivity, so κ weights the noise spectrum by where the effect lives).
     method : {"prewhiten", "newey_west", "batch_means"}
-        Long-run-variance estimator (:func:`long_run_variance`). With ``"batch_means"`` the reference is
-        k·F(k, B − 1) (B batches, fixed-b), otherwise χ²_k.
+        Long-run-variance estimator (:func:`estimate_long_run_variance`).
+    reference : {"F", "chi2"}
+        ``"F"``: the statistic over k is referred to F(k, ν), ν the long-run variance's degrees of freedom —
+        an estimated σ²_LR from few effective samples is uncertain, and a χ² reference then rejects too often
+        (a t- rather than a normal reference; Satterthwaite). ``"chi2"``: χ²_k, as if σ²_LR were known.
     **tuning
-        ``bandwidth_rule``, ``batches``, ``order``, ``max_order`` of :func:`long_run_variance`.
+        ``bandwidth_rule``, ``batches``, ``order``, ``max_order`` of :func:`estimate_long_run_variance`.
 
     Returns
     -------
@@ -314,6 +388,8 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
         raise ConfigError(f"lr_test: unknown basis {basis!r} (choose from {', '.join(BASES)})")
     if method not in LRV_METHODS:
         raise ConfigError(f"lr_test: unknown method {method!r} (choose from {', '.join(LRV_METHODS)})")
+    if reference not in REFERENCES:
+        raise ConfigError(f"lr_test: unknown reference {reference!r} (choose from {', '.join(REFERENCES)})")
     unknown = [k for k in tuning if k not in ("bandwidth_rule", "batches", "order", "max_order")]
     if unknown:
         raise ConfigError(f"lr_test: unknown option {unknown[0]!r}")
@@ -321,72 +397,64 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
     if missing or not null:
         raise ConfigError(f"lr_test: experiment {missing[0]!r} has no alternative residual" if missing
                           else "lr_test: no experiments")
-    reference, nu = ("F", float(tuning.get("batches", 10)) - 1.0) if method == "batch_means" else ("chi2", None)
-    per: dict[str, dict[str, float]] = {}
-    lr_white = 0.0
-    n_total = 0
-    null_inf = False
-    # "score" pooling: κ = Σ_e H_e/σ̂_e⁴ / Σ_e U_e/σ̂_e², with U_e = Σ d², H_e = N·σ̂²_LR(s) (weights 1/σ̂_e² as
-    # in the Gaussian likelihood with one variance per experiment).
-    h_sum = u_sum = 0.0
-    stat_resid = 0.0
+    arrays = {}
     for name in null:
-        r0 = _as_2d(null[name], name, "null")
-        r1 = _as_2d(alt[name], name, "alt")
+        r0, r1 = _as_2d(null[name], name, "null"), _as_2d(alt[name], name, "alt")
         if r0.shape != r1.shape:
             raise ConfigError(f"lr_test: experiment {name!r}: null residual shape {r0.shape} ≠ alt {r1.shape}")
-        n, n_out = r0.shape
-        n_total += n
-        if not np.all(np.isfinite(r1)):
-            # The augmented model failed on this experiment: no evidence for it.
-            return LRTest(0.0, int(df), 1.0, 0.0, sum(_as_2d(v, k, "alt").shape[0] for k, v in alt.items()),
-                          1.0, basis, method, reference, nu, {name: {"n": n, "alt_finite": 0.0}})
-        rss1 = float(np.sum(r1 ** 2))
-        if not np.all(np.isfinite(r0)):
-            null_inf = True
-            per[name] = {"rss_null": math.inf, "rss_alt": rss1, "n": n, "n_eff": float(n)}
-            continue
-        rss0 = float(np.sum(r0 ** 2))
+        arrays[name] = (r0, r1)
+    n_total = sum(r1.shape[0] for _, r1 in arrays.values())
+    ref_name = reference
+
+    def result(stat, p, lr_white, n_eff, nu, per):
+        return LRTest(float(stat), int(df), float(p), float(lr_white), n_total, float(n_eff), basis, method,
+                      ref_name, nu if reference == "F" else None, per)
+
+    if any(not np.all(np.isfinite(r1)) for _, r1 in arrays.values()):
+        return result(0.0, 1.0, 0.0, 1.0, None, {})  # the augmented model failed somewhere: no evidence for it
+    if any(not np.all(np.isfinite(r0)) for r0, _ in arrays.values()):
+        return result(math.inf, 0.0, math.inf, n_total, None, {})  # it made a diverging nominal finite
+    per: dict[str, dict[str, float]] = {}
+    lr_white = stat = 0.0
+    weights, dofs = [], []
+    for name, (r0, r1) in arrays.items():
+        n, n_out = r1.shape
+        rss0, rss1 = float(np.sum(r0 ** 2)), float(np.sum(r1 ** 2))
         if rss1 <= 0.0:
-            null_inf = True
-            per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": float(n)}
-            continue
-        lr_e = n * n_out * math.log(rss0 / rss1) if rss0 > 0 else 0.0
-        lr_white += lr_e
+            return result(math.inf if rss0 > 0 else 0.0, 0.0 if rss0 > 0 else 1.0, math.inf, n_total, None, per)
+        log_ratio = math.log(rss0 / rss1) if rss0 > 0 else 0.0
         if basis == "residual":
-            g0 = lrv = 0.0
-            for j in range(n_out):
-                g0 += float(np.var(r1[:, j]))
-                lrv += long_run_variance(r1[:, j], method, **tuning)
-            neff = float(np.clip(n * g0 / lrv, 1.0, n)) if lrv > 0 else float(n)
-            stat_resid += neff * n_out * math.log(rss0 / rss1) if rss0 > 0 else 0.0
+            ests = [estimate_long_run_variance(r1[:, j], method, **tuning) for j in range(n_out)]
+            g0 = sum(e.gamma0 for e in ests)
+            lrv = sum(e.value for e in ests)
+            nu = _satterthwaite([e.value for e in ests], [e.dof for e in ests]) if lrv > 0 else math.inf
+            kappa = lrv / g0 if g0 > 0 and lrv > 0 else 1.0
         else:
             d = r0 - r1
-            s2 = rss1 / (n * n_out)
             u = float(np.sum(d ** 2))
-            s = np.sum(d * r1, axis=1)
-            h = n * long_run_variance(s, method, demean=False, **tuning) if u > 0 else 0.0
-            h_sum += h / s2 ** 2
-            u_sum += u / s2
-            kappa_e = max(h / (s2 * u), 1.0) if u > 0 and h > 0 else 1.0
-            neff = n / kappa_e
-        per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": neff}
-    if null_inf:
-        return LRTest(math.inf, int(df), 0.0, math.inf, n_total, float(n_total), basis, method, reference, nu, per)
-    if basis == "residual":
-        stat = stat_resid
-        n_eff = float(sum(v["n_eff"] for v in per.values()))
-    else:
-        kappa = max(h_sum / u_sum, 1.0) if u_sum > 0 and h_sum > 0 else 1.0
-        stat = lr_white / kappa
-        n_eff = float(np.clip(n_total / kappa, 1.0, n_total))
+            s2 = rss1 / (n * n_out)
+            if u > 0:
+                est = estimate_long_run_variance(np.sum(d * r1, axis=1), method, **tuning)
+                kappa = n * est.value / (s2 * u)
+                nu = est.dof
+            else:
+                kappa, nu = 1.0, math.inf
+        kappa = min(max(kappa, 1.0), float(n))  # n_eff in [1, N]
+        neff = n / kappa
+        lr_white += n * n_out * log_ratio
+        stat += neff * n_out * log_ratio
+        weights.append(neff * n_out)
+        dofs.append(nu)
+        per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": neff, "dof": nu}
+    n_eff = float(sum(v["n_eff"] for v in per.values()))
+    nu_total = _satterthwaite(weights, dofs)
     if stat <= 0.0:
         p = 1.0
-    elif reference == "F":
-        p = float(stats.f.sf(stat / df, df, nu))
+    elif reference == "F" and math.isfinite(nu_total):
+        p = float(stats.f.sf(stat / df, df, max(nu_total, 1.0)))
     else:
         p = float(stats.chi2.sf(stat, df))
-    return LRTest(float(stat), int(df), p, float(lr_white), n_total, n_eff, basis, method, reference, nu, per)
+    return result(stat, p, lr_white, n_eff, nu_total, per)
 
 
 # --- multiplicity ----------------------------------------------------------------------------------
@@ -453,8 +521,8 @@ class AcceptanceThresholds:
         Relative drop of the validation error an effect must give on most validation experiments: 0.05, a
         practical-difference margin (smaller gains are within the run-to-run spread of free-run errors on
         coloured data and are not worth a new term).
-    basis, lrv_method : str
-        How the LR test's effective sample size is computed (:func:`lr_test`).
+    basis, lrv_method, reference : str
+        How the LR test's effective sample size is computed and what it is referred to (:func:`lr_test`).
     bandwidth_rule : str or int
         Newey–West truncation rule (:func:`bandwidth`).
     batches : int
@@ -469,8 +537,9 @@ class AcceptanceThresholds:
     alpha: float = 0.01
     multiplicity: str = "bonferroni"
     min_improvement: float = 0.05
-    basis: str = "score"
+    basis: str = "residual"
     lrv_method: str = "prewhiten"
+    reference: str = "F"
     bandwidth_rule: str | int = "andrews"
     batches: int = 10
     ljung_box_veto: bool = False
@@ -485,6 +554,9 @@ class AcceptanceThresholds:
                               f"(choose from {', '.join(ADJUST_METHODS)})")
         if self.basis not in BASES:
             raise ConfigError(f"acceptance.basis: unknown basis {self.basis!r} (choose from {', '.join(BASES)})")
+        if self.reference not in REFERENCES:
+            raise ConfigError(f"acceptance.reference: unknown reference {self.reference!r} "
+                              f"(choose from {', '.join(REFERENCES)})")
         if self.lrv_method not in LRV_METHODS:
             raise ConfigError(f"acceptance.lrv_method: unknown method {self.lrv_method!r} "
                               f"(choose from {', '.join(LRV_METHODS)})")
@@ -510,7 +582,7 @@ class AcceptanceThresholds:
 
     def lr_options(self) -> dict[str, Any]:
         """Keyword arguments of :func:`lr_test` these thresholds select."""
-        out: dict[str, Any] = {"basis": self.basis, "method": self.lrv_method}
+        out: dict[str, Any] = {"basis": self.basis, "method": self.lrv_method, "reference": self.reference}
         if self.lrv_method == "batch_means":
             out["batches"] = self.batches
         else:

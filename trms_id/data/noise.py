@@ -1,4 +1,4 @@
-"""Measurement corruption: white and AR(1) coloured Gaussian noise, and encoder quantisation, from a seed."""
+"""Measurement corruption: white, AR(1) coloured and slow-drift Gaussian noise, and encoder quantisation, from a seed."""
 
 from __future__ import annotations
 
@@ -12,15 +12,16 @@ from scipy.signal import lfilter
 
 from ..errors import ConfigError
 
-_KEYS = ("sigma", "ar1_sigma", "ar1_phi", "ar1_tau", "counts_per_rev", "quant_step")
+_KEYS = ("sigma", "ar1_sigma", "ar1_phi", "ar1_tau", "drift_amplitude", "drift_period", "walk_sigma",
+         "counts_per_rev", "quant_step")
 
 
 @dataclass(frozen=True)
 class SignalNoise:
     """How one measured signal is corrupted, in the order applied.
 
-    ``y = Q(y_true + w + c)``: white noise ``w``, coloured noise ``c``, then the quantiser ``Q``
-    (the last stage of a measurement chain, as in an encoder or ADC).
+    ``y = Q(y_true + w + c + d)``: white noise ``w``, coloured noise ``c``, slow drift ``d``, then the
+    quantiser ``Q`` (the last stage of a measurement chain, as in an encoder or ADC).
 
     Parameters
     ----------
@@ -34,6 +35,15 @@ class SignalNoise:
     ar1_tau : float or None
         Correlation time in s instead of φ: ``φ = exp(−dt/τ)`` at the dataset's sample time, so
         the colour does not change with decimation. Give at most one of ``ar1_phi``, ``ar1_tau``.
+    drift_amplitude : float
+        Amplitude of a slow sinusoidal drift ``A·sin(2π·t/T + ψ)`` (signal unit), phase ψ uniform in
+        [0, 2π) from the seed: a thermal or mounting drift slower than the record, which a fit cannot
+        tell from a slowly varying offset.
+    drift_period : float or None
+        Its period T in s (required with ``drift_amplitude``).
+    walk_sigma : float
+        Random-walk drift ``d[k] = d[k-1] + walk_sigma·sqrt(dt)·e[k]``, ``d[0] = 0`` (signal unit per √s): a
+        non-stationary drift, as of an integrating gyro bias.
     counts_per_rev : int or None
         Encoder resolution; the quantisation step is 2π/counts (rad).
     quant_step : float or None
@@ -44,6 +54,9 @@ class SignalNoise:
     ar1_sigma: float = 0.0
     ar1_phi: float | None = None
     ar1_tau: float | None = None
+    drift_amplitude: float = 0.0
+    drift_period: float | None = None
+    walk_sigma: float = 0.0
     counts_per_rev: int | None = None
     quant_step: float | None = None
 
@@ -56,7 +69,7 @@ class SignalNoise:
             if key not in _KEYS:
                 raise ConfigError(f"{where}.{key}: unknown noise key (allowed: {', '.join(_KEYS)})")
         out: dict[str, Any] = {}
-        for key in ("sigma", "ar1_sigma"):
+        for key in ("sigma", "ar1_sigma", "drift_amplitude", "walk_sigma"):
             if key in spec:
                 out[key] = _nonneg(spec[key], f"{where}.{key}")
         if "ar1_phi" in spec and "ar1_tau" in spec:
@@ -70,6 +83,10 @@ class SignalNoise:
             out["ar1_tau"] = _nonneg(spec["ar1_tau"], f"{where}.ar1_tau", strict=True)
         if out.get("ar1_sigma", 0.0) > 0 and "ar1_phi" not in out and "ar1_tau" not in out:
             raise ConfigError(f"{where}.ar1_sigma: coloured noise needs ar1_phi or ar1_tau")
+        if "drift_period" in spec:
+            out["drift_period"] = _nonneg(spec["drift_period"], f"{where}.drift_period", strict=True)
+        if out.get("drift_amplitude", 0.0) > 0 and "drift_period" not in out:
+            raise ConfigError(f"{where}.drift_amplitude: a sinusoidal drift needs drift_period (s)")
         if "counts_per_rev" in spec and "quant_step" in spec:
             raise ConfigError(f"{where}.quant_step: give either counts_per_rev or quant_step, not both")
         if "counts_per_rev" in spec:
@@ -147,12 +164,20 @@ def corrupt(signals: Mapping[str, np.ndarray], noise: Mapping[str, Any] | None, 
         # does not shift the random numbers of the other.
         white = rng.standard_normal(y.size)
         colour = rng.standard_normal(y.size + 1)
+        # The drift streams come after: adding them left every earlier seed's white and AR(1) noise as it was.
+        phase = rng.uniform(0.0, 2.0 * math.pi)
+        walk = rng.standard_normal(y.size - 1) if y.size > 1 else np.zeros(0)
         y = y + sn.sigma * white
         if sn.ar1_sigma > 0:
             phi = sn.phi(dt)
             innov = sn.ar1_sigma * math.sqrt(1.0 - phi * phi) * colour[1:]
             c_prev = sn.ar1_sigma * colour[0]  # c[-1] from the stationary law, so c is stationary
             y = y + lfilter([1.0], [1.0, -phi], innov, zi=[phi * c_prev])[0]
+        if sn.drift_amplitude > 0:
+            tk = np.arange(y.size) * dt
+            y = y + sn.drift_amplitude * np.sin(2.0 * math.pi * tk / sn.drift_period + phase)
+        if sn.walk_sigma > 0:
+            y = y + np.r_[0.0, np.cumsum(sn.walk_sigma * math.sqrt(dt) * walk)]
         step = sn.step
         if step is not None:
             y = step * np.round(y / step)

@@ -1,0 +1,428 @@
+"""Level and power of discover's likelihood-ratio test on coloured residuals (issue 13 item 2).
+
+    python benchmarks/discovery_level.py             # full: ≥ 500 null runs per noise row; writes discovery_level.json/.md
+    python benchmarks/discovery_level.py --quick     # the first 50 seeds of each null row, 20 of each power row, CI
+    python benchmarks/discovery_level.py --runs 200 --workers 2 --out /tmp/level
+
+Each Monte-Carlo run is a real nested pair of fits with the project's estimator
+(``trms_id.estimation.estimate``, multiple shooting, IPOPT) on one 750-sample record:
+
+* **case** — ``trms.horizontal`` (1-DOF yaw, 50 Hz, 15 s), viscous yaw friction, the tail input a 5 V sine at
+  0.2 Hz; free: k_fhp, b_h, k_cable and the initial yaw angle (the discovery benchmark's nominal structure);
+* **null** — the data come from the nominal model; the alternative adds the odd cubic cable torque k₃·α_h³
+  (``cable.cubic``, k₃ free in ±1, two-sided, so the white-noise reference χ²₁ is exact, not the
+  ½χ²₀ + ½χ²₁ of a one-sided bound that would make any test look conservative);
+* **power** — the truth contains the cubic cable at strength s = RMS(y_with − y_without)/σ = 3 (σ = 1e-3 rad,
+  on the clean record), the same k₃ in every noise row;
+* **noise rows** (σ = 1e-3 rad, ``trms_id.data.noise``): white σ; AR(1) σ, φ = 0.9; 0.5σ white + AR(1) σ,
+  φ = 0.9; 0.5σ white + AR(1) σ, φ = 0.995 (correlation time 200 samples, a quarter of the record); slow drift
+  = σ white + a sine of amplitude 2σ and period 60 s (four record lengths) with a random phase; random walk =
+  σ white + a random walk of 2σ over the record.
+
+The nominal is fitted from the truth (the loop's "nominal at its best"); the alternative from the nominal's
+optimum with k₃ = 0. When the alternative gains anything that could be significant (white LR p < α) the
+nominal is refitted from the alternative's optimum with k₃ removed and the better nominal kept, so that an
+escape from a local optimum is not counted against the statistic (every statistic below is at most the
+white LR). Each run stores both training residuals; every statistic of the tables is computed from the same
+stored runs, so the sensitivity table compares methods on identical fits. The level is the rejection rate at
+nominal α = 1 % with a Clopper–Pearson 95 % interval; the target is ≤ 2 % in every row.
+The Ljung–Box part reports, per row, how often the LR test rejects and how often it rejects *and* the
+Ljung–Box Q of the training residual falls (the veto rule of discover before issue 13), plus a real input
+delay (truth: a 2-sample, 0.04 s transport delay of the tail input, s = 2.7; candidate: the first-order
+thrust lag with τ = 0.04 s, its lever κ ∈ [0, 1] m free).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # two worker processes on two cores: one BLAS thread each
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from scipy import stats
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+SIGMA = 1e-3  # rad, the noise scale of every row (the undeclared-effect benchmark's default)
+DT = 0.02  # s
+N = 750  # samples
+ALPHA = 0.01
+STRENGTH = 3.0
+INPUT = {"type": "sine", "amplitude": 5.0, "frequency": 0.2}
+FIXED = ("J_tr", "B_tr", "k_th", "k_fhn")
+DELAY_SAMPLES = 2  # truth of the Ljung–Box case: 0.04 s tail-input delay (s = 2.7 on the clean record)
+
+#: noise rows: name -> (trms_id.data.noise settings of alpha_h, description)
+ROWS: dict[str, tuple[dict, str]] = {
+    "white": ({"sigma": SIGMA}, "white, σ"),
+    "ar1_0.9": ({"ar1_sigma": SIGMA, "ar1_phi": 0.9}, "AR(1) φ = 0.9, σ"),
+    "mix_0.9": ({"sigma": 0.5 * SIGMA, "ar1_sigma": SIGMA, "ar1_phi": 0.9}, "0.5σ white + AR(1) φ = 0.9, σ"),
+    "mix_0.995": ({"sigma": 0.5 * SIGMA, "ar1_sigma": SIGMA, "ar1_phi": 0.995},
+                  "0.5σ white + AR(1) φ = 0.995, σ"),
+    "drift": ({"sigma": SIGMA, "drift_amplitude": 2 * SIGMA, "drift_period": 60.0},
+              "σ white + sine drift 2σ, period 60 s, random phase"),
+    "walk": ({"sigma": SIGMA, "walk_sigma": 2 * SIGMA / math.sqrt(N * DT)},
+             "σ white + random walk (2σ RMS step over the record)"),
+}
+TARGET_ROWS = ("white", "ar1_0.9", "mix_0.995", "drift")  # the issue's target rows (≤ 2 % each)
+
+FULL = {"null": 500, "power": 200, "delay": 150}
+QUICK = {"null": 50, "power": 20, "delay": 0}
+
+
+# --- one Monte-Carlo run (worker side) -------------------------------------------------------------
+
+_CACHE: dict[str, Any] = {}
+
+
+def _setup() -> dict:
+    """Models, parameter sets and options, built once per worker process."""
+    if _CACHE:
+        return _CACHE
+    from trms_id.analysis.discovery import ModelSpec
+    from trms_id.data.inputs import generate
+    from trms_id.estimation import EstimationOptions
+    from trms_id.integrators import IntegratorOptions
+
+    integ = IntegratorOptions(method="rk4", substeps=2)
+    nominal = ModelSpec("trms.horizontal", terms={"friction_yaw": {"kind": "viscous", "b": 0.01}})
+    cubic = nominal.with_added({"kind": "cable.cubic", "at": "cable"})
+    lag = nominal.with_added({"kind": "delay.thrust_lag", "at": "yaw", "tau": DELAY_SAMPLES * DT})
+    m0, m_cubic, m_lag = nominal.build(), cubic.build(), lag.build()
+    P0 = m0.parameters
+    for n in FIXED:
+        P0 = P0.updated(n, vary=False)
+    t = np.arange(N) * DT
+    u = generate(INPUT, t, "u_h")
+    est = EstimationOptions(shooting_interval=10, integrator=integ, noise_sigma={"alpha_h": SIGMA}, max_iter=100,
+                            threads=1)
+    _CACHE.update(integ=integ, m0=m0, alts={"cubic": m_cubic, "lag": m_lag}, P0=P0, t=t, u=u, est=est)
+    _CACHE["k3"] = _size_cubic(STRENGTH)
+    return _CACHE
+
+
+def _synthetic(model, params: Mapping[str, float], delay: int = 0, noise: Mapping | None = None,
+               seed: int = 0) -> np.ndarray:
+    """The measured yaw angle from ``make_synthetic`` (the tail input delayed by ``delay`` samples in the truth)."""
+    from trms_id.data.synthetic import make_synthetic
+
+    c = _CACHE
+    u = np.r_[np.zeros(delay), c["u"][: N - delay]] if delay else c["u"]
+    ds = make_synthetic(model, inputs={"u_h": u}, true_params=dict(params), noise=None if noise is None else
+                        {"alpha_h": dict(noise)}, seed=seed, duration=c["t"][-1], dt=DT, integrator=c["integ"])
+    y = np.asarray(ds["alpha_h"], dtype=float)
+    if y.size != N:
+        raise RuntimeError(f"make_synthetic returned {y.size} samples, expected {N}")
+    return y
+
+
+def _size_cubic(s: float) -> float:
+    """k₃ giving strength s on the clean record (secant steps on log k₃)."""
+    c = _CACHE
+    base = _synthetic(c["m0"], {})
+    k3 = 1e-4
+    for _ in range(8):
+        si = float(np.sqrt(np.mean((_synthetic(c["alts"]["cubic"], {"k3_cable": k3}) - base) ** 2)) / SIGMA)
+        if abs(si / s - 1.0) < 1e-3:
+            break
+        k3 *= s / si
+    return float(k3)
+
+
+def _params_for(model, start, extra: Mapping[str, float]):
+    P = model.parameters
+    for p in start:
+        if p.name in P:
+            P = P.updated(p.name, value=p.value, vary=p.vary)
+    for name, v in extra.items():
+        P = P.updated(name, value=v)
+    return P
+
+
+def _residual(model, res, exp) -> np.ndarray:
+    from trms_id.estimation import free_run
+
+    try:
+        sim = free_run(model, exp, res.parameters, dict(res.experiments[0].x0), _CACHE["integ"])
+        return (exp.y[:, 0] - np.asarray(sim["alpha_h"])) / SIGMA
+    except Exception:  # noqa: BLE001 — a diverging free run is an infinitely bad fit, recorded as NaN
+        return np.full(exp.y.shape[0], np.nan)
+
+
+def run_one(job: tuple[str, str, int]) -> dict:
+    """One nested pair of fits: job = (noise row, kind ∈ null|power|delay, seed) → residuals and fit facts."""
+    from trms_id.analysis.residuals import residual_tests
+    from trms_id.estimation import Experiment, estimate
+
+    row, kind, seed = job
+    c = _setup()
+    t0 = time.perf_counter()
+    m0 = c["m0"]
+    truth, params, delay, alt = {"null": (m0, {}, 0, "cubic"),
+                                 "power": (c["alts"]["cubic"], {"k3_cable": c["k3"]}, 0, "cubic"),
+                                 "delay": (m0, {}, DELAY_SAMPLES, "lag")}[kind]
+    yn = _synthetic(truth, params, delay, ROWS[row][0], seed)
+    exp = Experiment("train", c["t"], c["u"][:, None], yn[:, None], ("alpha_h",),
+                     {"alpha_h": float(yn[0]), "omega_h": 0.0, "omega_t": 0.0}, ("alpha_h",))
+    r0 = estimate(m0, [exp], c["P0"], c["est"])
+    ma = c["alts"][alt]
+    new = [p.name for p in ma.parameters if p.name not in m0.parameters]
+    r1 = estimate(ma, [exp], _params_for(ma, r0.parameters, {n: 0.0 for n in new}), c["est"])
+    e0, e1 = _residual(m0, r0, exp), _residual(ma, r1, exp)
+    null_refit = False
+    rss0, rss1 = float(np.sum(e0 ** 2)), float(np.sum(e1 ** 2))
+    if math.isfinite(rss1) and rss1 > 0 and (not math.isfinite(rss0)
+                                             or stats.chi2.sf(N * math.log(rss0 / rss1), len(new)) < ALPHA):
+        # The nominal refitted from the alternative's optimum without the effect: the best nominal by any route.
+        x0 = {k: v for k, v in r1.experiments[0].x0.items() if k in m0.state_names}
+        exp_b = Experiment("train", exp.t, exp.u, exp.y, exp.outputs, x0, ("alpha_h",))
+        rb = estimate(m0, [exp_b], _params_for(m0, r1.parameters, {}), c["est"])
+        eb = _residual(m0, rb, exp_b)
+        if np.all(np.isfinite(eb)) and float(np.sum(eb ** 2)) < rss0 * (1 - 1e-9):
+            e0, r0, null_refit = eb, rb, True
+    q = [float(residual_tests(e * SIGMA).ljung_box_q) if np.all(np.isfinite(e)) else math.inf for e in (e0, e1)]
+    return {"row": row, "kind": kind, "seed": seed, "e0": e0.astype(np.float64), "e1": e1.astype(np.float64),
+            "df": len(new), "success0": bool(r0.success), "success1": bool(r1.success), "null_refit": null_refit,
+            "effect": float(r1.parameters[new[0]].value), "q0": q[0], "q1": q[1],
+            "wall": time.perf_counter() - t0}
+
+
+# --- statistics on stored runs ---------------------------------------------------------------------
+
+def _lag1_statistic(e0: np.ndarray, e1: np.ndarray) -> float:
+    """discover's LR statistic before issue 13: N·(1 − ρ₁)/(1 + ρ₁)·log(RSS₀/RSS₁), ρ₁ clipped to [0, 0.99]."""
+    x = e1 - e1.mean()
+    rho = float(np.clip(np.dot(x[:-1], x[1:]) / np.dot(x, x), 0.0, 0.99))
+    return x.size * (1 - rho) / (1 + rho) * math.log(np.sum(e0 ** 2) / np.sum(e1 ** 2))
+
+
+def p_value(run: Mapping, config: Mapping[str, Any]) -> float:
+    """p-value of one stored run under one statistic configuration (``{"lag1": True}`` or lr_test options)."""
+    from trms_id.analysis.statistics import lr_test
+
+    e0, e1 = run["e0"], run["e1"]
+    if not (np.all(np.isfinite(e0)) and np.all(np.isfinite(e1))):
+        return 1.0 if not np.all(np.isfinite(e1)) else 0.0
+    if config.get("lag1"):
+        s = _lag1_statistic(e0, e1)
+        return float(stats.chi2.sf(s, run["df"])) if s > 0 else 1.0
+    return lr_test({"train": e0}, {"train": e1}, run["df"], **config).p
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact two-sided binomial interval of a proportion k/n."""
+    a = 1.0 - level
+    lo = 0.0 if k == 0 else float(stats.beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(stats.beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+def rate(ps: list[float], alpha: float = ALPHA) -> dict:
+    k, n = int(sum(p < alpha for p in ps)), len(ps)
+    lo, hi = clopper_pearson(k, n)
+    return {"rejections": k, "runs": n, "rate": k / n if n else float("nan"), "ci95": [lo, hi]}
+
+
+def default_config() -> dict:
+    from trms_id.analysis.statistics import AcceptanceThresholds
+
+    return AcceptanceThresholds().lr_options()
+
+
+#: sensitivity table: label -> lr_test options (or the pre-issue-13 lag-1 statistic)
+SENSITIVITY: tuple[tuple[str, dict], ...] = (
+    ("lag-1 AR(1) ESS, χ² (before issue 13)", {"lag1": True}),
+    ("no correction (white), χ²", {"basis": "residual", "method": "newey_west", "bandwidth_rule": 0,
+                                  "reference": "chi2"}),
+    ("residual · prewhiten AR(AIC), F (default)", {"basis": "residual", "method": "prewhiten"}),
+    ("residual · prewhiten AR(AIC), χ²", {"basis": "residual", "method": "prewhiten", "reference": "chi2"}),
+    ("residual · prewhiten AR(1), F", {"basis": "residual", "method": "prewhiten", "order": 1}),
+    ("residual · prewhiten AR(3), F", {"basis": "residual", "method": "prewhiten", "order": 3}),
+    ("residual · prewhiten AR(10), F", {"basis": "residual", "method": "prewhiten", "order": 10}),
+    ("residual · Newey–West, NW94 bandwidth, F", {"basis": "residual", "method": "newey_west",
+                                                  "bandwidth_rule": "nw1994"}),
+    ("residual · Newey–West, Andrews bandwidth, F", {"basis": "residual", "method": "newey_west"}),
+    ("residual · Newey–West, L = 75 (N/10), F", {"basis": "residual", "method": "newey_west", "bandwidth_rule": 75}),
+    ("residual · batch means, 5 batches, F", {"basis": "residual", "method": "batch_means", "batches": 5}),
+    ("residual · batch means, 10 batches, F", {"basis": "residual", "method": "batch_means", "batches": 10}),
+    ("residual · batch means, 30 batches, F", {"basis": "residual", "method": "batch_means", "batches": 30}),
+    ("score · prewhiten AR(AIC), F", {"basis": "score", "method": "prewhiten"}),
+    ("score · prewhiten AR(AIC), χ²", {"basis": "score", "method": "prewhiten", "reference": "chi2"}),
+    ("score · Newey–West, Andrews bandwidth, F", {"basis": "score", "method": "newey_west"}),
+    ("score · batch means, 5 batches, F", {"basis": "score", "method": "batch_means", "batches": 5}),
+)
+
+
+def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
+    """Level, power, sensitivity and Ljung–Box tables from stored runs."""
+    by: dict[tuple[str, str], list[dict]] = {}
+    for r in runs:
+        by.setdefault((r["row"], r["kind"]), []).append(r)
+    for v in by.values():
+        v.sort(key=lambda r: r["seed"])
+    cfg = default_config()
+    out: dict[str, Any] = {"default": cfg, "level": {}, "power": {}, "ljung_box": {}, "sensitivity": {}, "fits": {}}
+    for (row, kind), rs in sorted(by.items()):
+        ps = [p_value(r, cfg) for r in rs]
+        rej = [p < ALPHA for p in ps]
+        veto = [a and r["q1"] < r["q0"] for a, r in zip(rej, rs)]
+        key = "level" if kind == "null" else ("power" if kind == "power" else "delay")
+        out.setdefault(key, {})[row] = {**rate(ps), "first_seeds": _first_counts(rs, rej)}
+        out["ljung_box"][f"{row}/{kind}"] = {"lr_rejects": int(sum(rej)), "lr_and_q_falls": int(sum(veto)),
+                                             "q_falls": int(sum(r["q1"] < r["q0"] for r in rs)), "runs": len(rs)}
+        out["fits"][f"{row}/{kind}"] = {
+            "runs": len(rs), "nominal_failed": int(sum(not r["success0"] for r in rs)),
+            "alternative_failed": int(sum(not r["success1"] for r in rs)),
+            "null_refit_better": int(sum(r["null_refit"] for r in rs)),
+            "wall_time_mean_s": float(np.mean([r["wall"] for r in rs]))}
+        if sensitivity and kind in ("null", "power"):
+            for label, c in SENSITIVITY:
+                out["sensitivity"].setdefault(label, {"options": c})[f"{row}/{kind}"] = rate([p_value(r, c) for r in rs])
+    return out
+
+
+def _first_counts(rs: list[dict], rej: list[bool]) -> dict:
+    """Rejections among the first QUICK seeds (what --quick reruns), for the CI comparison."""
+    n = QUICK["null"] if rs and rs[0]["kind"] == "null" else QUICK["power"]
+    return {"runs": min(n, len(rs)), "rejections": int(sum(rej[:n]))}
+
+
+# --- driver ----------------------------------------------------------------------------------------
+
+def jobs(counts: Mapping[str, int]) -> list[tuple[str, str, int]]:
+    out = []
+    for row in ROWS:
+        out += [(row, "null", 1000 + i) for i in range(counts["null"])]
+        out += [(row, "power", 5000 + i) for i in range(counts["power"])]
+    for row in ("white", "mix_0.9"):
+        out += [(row, "delay", 9000 + i) for i in range(counts["delay"])]
+    return out
+
+
+def run_all(job_list, workers: int, cache: Path | None) -> list[dict]:
+    done: dict[tuple, dict] = {}
+    if cache is not None and cache.exists():
+        with np.load(cache, allow_pickle=True) as z:
+            for r in z["runs"]:
+                done[(r["row"], r["kind"], r["seed"])] = r
+    todo = [j for j in job_list if j not in done]
+    t0 = time.perf_counter()
+    if todo:
+        print(f"[level] {len(todo)} runs to do ({len(done)} cached), {workers} workers", flush=True)
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for i, r in enumerate(pool.map(run_one, todo, chunksize=4)):
+                done[(r["row"], r["kind"], r["seed"])] = r
+                if (i + 1) % 100 == 0 or i + 1 == len(todo):
+                    print(f"[level] {i + 1}/{len(todo)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+                    if cache is not None:
+                        _save(cache, done)
+    return [done[j] for j in job_list]
+
+
+def _save(path: Path, done: Mapping) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arr = np.empty(len(done), dtype=object)
+    arr[:] = list(done.values())
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, runs=arr)
+    tmp.replace(path)
+
+
+def _meta(args, wall: float) -> dict:
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                text=True, check=False).stdout.strip()
+    except OSError:
+        commit = ""
+    from trms_id.analysis.statistics import AcceptanceThresholds
+
+    return {"command": "python benchmarks/discovery_level.py" + (" --quick" if args.quick else ""),
+            "quick": bool(args.quick), "commit": commit, "date": time.strftime("%Y-%m-%d"),
+            "python": platform.python_version(), "cpu_count": os.cpu_count(), "workers": args.workers,
+            "wall_time_s": wall, "alpha": ALPHA, "strength": STRENGTH, "sigma": SIGMA, "samples": N,
+            "rows": {k: {"noise": v[0], "description": v[1]} for k, v in ROWS.items()},
+            "thresholds": AcceptanceThresholds().to_dict(), "k3_power": _setup()["k3"]}
+
+
+def _pct(r: Mapping) -> str:
+    lo, hi = r["ci95"]
+    return f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['rejections']}/{r['runs']})"
+
+
+def to_markdown(res: dict) -> str:
+    m, ev = res["meta"], res["results"]
+    lines = ["# Level of discover's likelihood-ratio test on coloured residuals (issue 13 item 2)", "",
+             f"`{m['command']}` — commit {m['commit']}, {m['date']}, {m['workers']} workers, "
+             f"{m['wall_time_s'] / 60:.1f} min. N = {m['samples']} samples, nominal α = {100 * m['alpha']:.0f} %, "
+             f"power at s = {m['strength']:g} (k₃ = {m['k3_power']:.3g}). Statistic: "
+             f"`lr_test(..., {', '.join(f'{k}={v!r}' for k, v in ev['default'].items())})`. "
+             "Cells: rate [Clopper–Pearson 95 %] (rejections/runs).", "",
+             "| noise | level (target ≤ 2 %) | power at s = 3 |", "|---|---|---|"]
+    for row, (_, desc) in ((k, (None, v["description"])) for k, v in m["rows"].items()):
+        lv, pw = ev["level"].get(row), ev["power"].get(row)
+        mark = " ✔" if lv and lv["rate"] <= 0.02 else (" ✘" if lv else "")
+        lines.append(f"| {desc} | {_pct(lv) + mark if lv else '—'} | {_pct(pw) if pw else '—'} |")
+    if ev["sensitivity"]:
+        cols = [k for k in m["rows"]]
+        lines += ["", "## Sensitivity: level (and power) by method and tuning", "",
+                  "Same stored fits for every row. Cells: level % / power % at α = 1 %.", "",
+                  "| method | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+        for label, d in ev["sensitivity"].items():
+            cells = []
+            for c in cols:
+                lv, pw = d.get(f"{c}/null"), d.get(f"{c}/power")
+                cells.append(f"{100 * lv['rate']:.1f} / {100 * pw['rate']:.0f}" if lv and pw else "—")
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "## Ljung–Box Q as a veto", "",
+              "LR rejections at α = 1 % with the default statistic, and how many of them also lower Q "
+              "(what the old veto would have let through).", "",
+              "| case | runs | LR rejects | … and Q falls | Q falls (all runs) |", "|---|---|---|---|---|"]
+    for k, v in ev["ljung_box"].items():
+        lines.append(f"| {k} | {v['runs']} | {v['lr_rejects']} | {v['lr_and_q_falls']} | {v['q_falls']} |")
+    lines += ["", "## Fits", "", "| case | runs | nominal failed | alternative failed | null refit better | "
+              "mean s/run |", "|---|---|---|---|---|---|"]
+    for k, v in ev["fits"].items():
+        lines.append(f"| {k} | {v['runs']} | {v['nominal_failed']} | {v['alternative_failed']} | "
+                     f"{v['null_refit_better']} | {v['wall_time_mean_s']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="first 50 null / 20 power seeds per row (CI)")
+    ap.add_argument("--runs", type=int, default=None, help="null runs per row (power runs: 2/5 of it)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (≤ 2 on the CI machine)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default: benchmarks/, quick: benchmarks/quick/)")
+    ap.add_argument("--cache", type=Path, default=None, help="stored runs (.npz) to resume from and add to")
+    ap.add_argument("--no-sensitivity", action="store_true", help="only the default statistic")
+    args = ap.parse_args(argv)
+    counts = dict(QUICK if args.quick else FULL)
+    if args.runs is not None:
+        counts = {"null": args.runs, "power": max(1, (2 * args.runs) // 5), "delay": (3 * args.runs) // 10}
+    out = args.out or (HERE / "quick" if args.quick else HERE)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    runs = run_all(jobs(counts), args.workers, args.cache)
+    res = {"meta": None, "results": evaluate(runs, sensitivity=not args.no_sensitivity)}
+    res["meta"] = _meta(args, time.perf_counter() - t0)
+    (out / "discovery_level.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "discovery_level.md").write_text(to_markdown(res))
+    print(to_markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
