@@ -142,13 +142,20 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
             raise EstimationError(f"data.{s}: discovery needs at least one {s} experiment (selection is on "
                                   "validation, never on the training data)")
     bare = spec.build()
+    bare_spec = spec
+    rescale = None
     if library is None:
         e0 = splits["train"][0]
-        try:
-            scales = signal_scales(bare, e0.t, u=e0.u, y=e0.y, outputs=e0.outputs)
-            library = library_for(bare, spec, candidates, scales=scales)
-        except ModelError as exc:
-            raise EstimationError(f"model.candidates: {exc}") from None
+
+        def rescale(x=None) -> EffectLibrary:
+            """The default library, grids sized from the data (and a nominal state trajectory ``x`` when given)."""
+            try:
+                scales = signal_scales(bare, e0.t, x=x, u=e0.u, y=e0.y, outputs=e0.outputs)
+                return library_for(bare, bare_spec, candidates, scales=scales)
+            except ModelError as exc:
+                raise EstimationError(f"model.candidates: {exc}") from None
+
+        library = rescale()
     elif candidates:
         raise EstimationError("discover: give either a library or user candidates, not both")
     full_library = library
@@ -177,15 +184,25 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     sigma, sigma_source = noise_levels(list(splits["train"]) + list(splits["validation"]), estimation)
     est = replace(estimation, noise_sigma={**sigma, **dict(estimation.noise_sigma)})
     steps: list[StepRecord] = []
+    # Without seeded additions, the default library is sized again from the nominal fit's state trajectory
+    # (levels of unmeasured storages are known only through the model).
+    resize = rescale if rescale is not None and not active else None
     with FitRunner(options.workers) as runner:
         return _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner,
-                     t_start)
+                     t_start, resize)
 
 
-def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner, t_start):
+def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner, t_start,
+          resize=None):
     initial_names = tuple(a.name for a in active)
     nominal_oc, routes, t_nominal = fit_nominal(spec, params0, splits, est, sigma, options, runner, steps)
     model0 = spec.build()
+    if resize is not None and nominal_oc.usable:
+        run = nominal_oc.result.experiments[0].free_run
+        if run is not None and np.all(np.isfinite(run.x)):
+            library = resize(run.x)
+            if options.library is not None:
+                library = library.subset(options.library)
 
     def finish(verdict, base, first_base, iterations, accepted, ambiguous="", separating="", unexplained=False,
                dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None):
