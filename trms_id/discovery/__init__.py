@@ -23,6 +23,12 @@ Changes for callers of the former ``trms_id.analysis.discovery`` (which still re
 * held-out "before/after" numbers now come from fitted held-out initial states (as ``trms-id fit``).
 * ``select`` returns a :class:`~.acceptance.Selection` (still unpacks as ``chosen, ambiguous, separating``);
   a decoy is never chosen (it is a rule failure), and ``rank_candidates`` returns a :class:`~.ranking.Ranking`.
+* the default library is :func:`trms_id.effects.library_for` the nominal model (site effects, generic role
+  effects, the model file's and the config's candidates: ``discover(..., candidates=...)``), sized from the data
+  and the nominal fit's state trajectory; force equations come from :func:`trms_id.models.roles.roles`.
+* the LR test is :func:`trms_id.analysis.statistics.lr_test` with ``adjust`` over every column scored.
+* the candidates of an iteration end in the order of the evidence: refitted ones by their validation error
+  after the refit, then the rest by the better of their two pre-refit ranks (``rank_score``, ``rank_force``).
 * new options: ``max_refits``, ``refit_budget``, ``workers``, ``nominal_starts``, ``suspect_starts``,
   ``null_refit``, ``max_nominal_restarts``, ``whiteness_veto``; new result fields: ``steps``, ``nominal_routes``,
   ``at_bounds``, ``improvements``, ``rule_failures``, ``nominal_fit_time``, ``peak_memory_mb``, ``headline``,
