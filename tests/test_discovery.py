@@ -164,6 +164,15 @@ def test_score_sensitivities_match_finite_differences():
         fd = (free_run(m, e, p2, dict(e.x0), integ)["alpha_h"] - y0) / h / 1e-3
         col = sens.J0[:, 1 + j] if j < len(free) else sens.Jc[:, 0]
         assert np.linalg.norm(col - fd) < 1e-3 * np.linalg.norm(fd), name
+    # the ranking's fast path: candidate columns alone (k sensitivity columns), nominal J₀ computed once
+    from trms_id.analysis.score import candidate_columns
+
+    Jc = candidate_columns(m, pv, new, [e], [dict(e.x0)], {"alpha_h": 1e-3}, integ)
+    assert np.allclose(Jc, sens.Jc, rtol=1e-9, atol=1e-12 * np.abs(sens.Jc).max())
+    nominal = NOMINAL.build()
+    s0 = output_sensitivities(nominal, sc.parameters.values, free, (), [e], [dict(e.x0)], [("alpha_h",)],
+                              {"alpha_h": 1e-3}, integ)
+    assert np.allclose(s0.J0, sens.J0, rtol=1e-9, atol=1e-12 * np.abs(sens.J0).max())
 
 
 def _refit(name, val_after, decoy=False, partners=(), confusable=()):
@@ -431,3 +440,88 @@ def test_null_refit_exposes_an_escape_from_a_bad_nominal():
         (r2,), better = _null_refits([forced], base, splits, est, sig, opt, runner)
     assert better is not None and r2.null is not None and r2.null.improved_nominal
     assert not r2.accepted and any("the nominal improved" in x for x in r2.reasons), r2.reasons
+
+
+def _cand(name, score, r2, decoy=False):
+    from trms_id.discovery.ranking import Candidate
+
+    eff = SimpleNamespace(name=name, decoy=decoy, title=name, site="yaw", partners={})
+    return Candidate(eff, {}, ("p",), (0.0,), r2, 1.0, 0.01, True, np.zeros(0), score=score)
+
+
+def test_ranking_combines_both_scores_and_refits_both_top_lists():
+    """The order is by the better of the two ranks; the refit set is the union of both top-k lists (the truth the
+    output-space score ranks 5th at an absorbing nominal but the force fit ranks 1st is refitted), widened by
+    top-k more when the nominal has parameters at bounds; a decoy in the set brings the best physical effect."""
+    from trms_id.discovery import DiscoveryOptions
+    from trms_id.discovery.ranking import _combined_order, refit_order
+
+    cands = [_cand("A", 100, 0.001), _cand("B", 90, 0.002), _cand("C", 80, 0.003), _cand("D", 70, 0.0005),
+             _cand("truth", 60, 0.058), _cand("F", 50, 0.0001), _cand("G", 40, 0.0002)]
+    ranked = _combined_order(cands)
+    names = [c.effect.name for c in ranked]
+    assert names[:4] == ["A", "truth", "B", "C"]  # best rank 1 for A (score) and truth (force); sums 5 < 6
+    assert {c.effect.name: (c.rank_score, c.rank_force) for c in ranked}["truth"] == (5, 1)
+    opt = DiscoveryOptions(top_k=2, max_refits=8)
+    first, rest = refit_order(ranked, opt, at_bounds=False)
+    assert {c.effect.name for c in first} == {"A", "B", "truth", "C"}  # top-2 by score ∪ top-2 by force
+    first_b, _ = refit_order(ranked, opt, at_bounds=True)
+    assert len(first_b) == 6 and {c.effect.name for c in first} < {c.effect.name for c in first_b}
+    capped, _ = refit_order(ranked, DiscoveryOptions(top_k=2, max_refits=3), at_bounds=True)
+    assert len(capped) == 3
+    decoys = [_cand("D1", 100, 0.1, decoy=True), _cand("D2", 90, 0.09, decoy=True), _cand("phys", 10, 0.001)]
+    first_d, _ = refit_order(_combined_order(decoys), DiscoveryOptions(top_k=1), at_bounds=False)
+    assert [c.effect.name for c in first_d] == ["D1", "phys"]
+
+
+def test_verdict_vocabulary_is_the_one_source():
+    """Every verdict has a headline, a meaning and the exit code the README documents; unknown codes fail."""
+    from trms_id.discovery.verdicts import VERDICTS, headline, plain, verdict
+
+    assert set(VERDICTS) == {"found", "ambiguous", "nothing_missing", "unexplained", "no_candidates",
+                             "nominal_failed", "failed"}
+    assert {c for c, v in VERDICTS.items() if v.exit_code == 1} == {"nominal_failed", "failed"}
+    assert all(v.exit_code == 0 for c, v in VERDICTS.items() if c not in ("nominal_failed", "failed"))
+    assert plain(headline("found", ("T2",))) == "found: T2"
+    assert "G2, RB" in headline("ambiguous", (), ("G2", "RB"), "flip it")
+    assert "nothing is reported as discovered" in headline("unexplained")
+    with pytest.raises(KeyError, match="unknown discovery verdict"):
+        verdict("maybe")
+
+
+def test_discover_command_prints_the_verdict_it_writes(tmp_path, capsys):
+    """The CLI prints the same headline discovery.json and status.json carry, and exits with the verdict's code;
+    an impossible option is exit 2 naming it, before anything runs."""
+    from pathlib import Path
+
+    from trms_id.cli.main import main
+
+    cfg = str(Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml")
+    rc = main(["discover", cfg, "--out", str(tmp_path / "d"), "--library", "T1h", "--workers", "1",
+               "--max-additions", "1"])
+    out = capsys.readouterr().out
+    d = json.loads((tmp_path / "d" / "discovery.json").read_text())
+    status = json.loads((tmp_path / "d" / "status.json").read_text())
+    assert rc == d["exit_code"] == 0 and status["status"] == "converged"
+    assert f"verdict: {d['verdict']} — {d['headline']}" in out and d["headline"] in status["message"]
+    assert d["performance"]["ratio_to_nominal_fit"] > 1 and d["performance"]["peak_memory_mb"]["process"] > 0
+    assert main(["discover", cfg, "--out", str(tmp_path / "e"), "--workers", "0"]) == 2
+    assert "discovery.workers" in capsys.readouterr().err and not (tmp_path / "e").exists()
+
+
+def test_nominal_fit_that_raises_still_gives_a_report(monkeypatch, tmp_path):
+    """Even an exception inside the nominal fit is a result: nominal_failed with the reason, a full report."""
+    import trms_id.discovery.refit as refit
+    from trms_id.discovery import discover
+    from trms_id.reporting.discovery_report import write_discovery
+
+    def boom(*a, **k):
+        raise FloatingPointError("NaN in the shooting constraints (injected)")
+
+    monkeypatch.setattr(refit, "estimate", boom)
+    sc, opt = _yaw_case(workers=1)
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt)
+    assert res.verdict == "nominal_failed" and "injected" in res.detail and res.nominal_result is None
+    d = write_discovery(tmp_path, res, plots=True)
+    assert d["exit_code"] == 1 and d["nominal_routes"][0]["error"].startswith("FloatingPointError")
+    assert "nominal fit failed" in (tmp_path / "report.md").read_text()

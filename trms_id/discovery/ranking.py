@@ -27,8 +27,9 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
+from ..analysis.accumulate import accumulate
 from ..analysis.force import ForceResult, explicit_rhs
-from ..analysis.score import output_sensitivities, projector, score_test
+from ..analysis.score import Sensitivities, candidate_columns, output_sensitivities, projector, score_test
 from ..effects import Effect, EffectLibrary
 from ..errors import ModelError, TrmsIdError
 from ..models.base import Model
@@ -113,12 +114,12 @@ def force_columns(model: Model, params: np.ndarray, names: Sequence[str], force:
         if hidden is not None:
             dt = float(np.mean(np.diff(fit.t))) if n > 1 else 0.0
             e0 = np.array([model.states[i].initial for i in extra])
-            E = np.asarray(hidden.mapaccum("hidden", n - 1)(e0, fit.x[:-1].T, fit.u[:-1].T,
-                                                             ca.repmat(ca.DM(params), 1, n - 1), dt))
+            (E,) = accumulate(hidden, n - 1, [e0], [fit.x[:-1].T, fit.u[:-1].T, np.asarray(params, dtype=float),
+                                                   np.array([[dt]])])
             X[0, extra] = e0
             if n > 1:
                 X[1:, extra] = E.T
-        J = np.asarray(fj.map(n)(X.T, fit.u.T, ca.repmat(ca.DM(params), 1, n))).T  # (n, ndof*k) column-major
+        J = np.asarray(fj.map(n)(X.T, fit.u.T, ca.DM(params))).T  # (n, ndof*k) column-major
         J = J.reshape(n, len(idx), len(rates)).transpose(0, 2, 1)  # (n, ndof, k)
         M = fit.interval
         n_int = fit.w.shape[0]
@@ -210,6 +211,7 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
     out: list[Candidate] = []
     skipped: list[tuple[str, str]] = []
     out_proj = None
+    nominal = None
     columns = 0
     for eff in library:
         best = None
@@ -259,12 +261,14 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                     log.info("force-space score of %s %s failed: %s", eff.name, shape, exc)
             if score_data is not None:
                 try:
-                    sens = output_sensitivities(aug, pa.values, free, new, score_data["experiments"],
-                                                score_data["x0s"], score_data["x0_free"], score_data["sigma"],
-                                                score_data.get("integrator"))
-                    if out_proj is None:
-                        out_proj = projector(sens.J0)  # J₀ is the same for every candidate
-                    st = score_test(sens, lo, hi, out_proj)
+                    if nominal is None:  # J₀ and the residual: the nominal model's, the same for every candidate
+                        nominal = output_sensitivities(model, pvals, free, (), score_data["experiments"],
+                                                       score_data["x0s"], score_data["x0_free"], score_data["sigma"],
+                                                       score_data.get("integrator"))
+                        out_proj = projector(nominal.J0)
+                    Jc = candidate_columns(aug, pa.values, new, score_data["experiments"], score_data["x0s"],
+                                           score_data["sigma"], score_data.get("integrator"))
+                    st = score_test(Sensitivities(nominal.r, nominal.J0, Jc, tuple(new)), lo, hi, out_proj)
                     cand = replace(cand, estimate=st.beta, admissible_sign=st.admissible, column=st.column,
                                    score=st.lm, score_p=float(stats.chi2.sf(st.lm, k)), ranked_by="output score")
                     key = st.lm

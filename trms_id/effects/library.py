@@ -8,7 +8,7 @@ from typing import Any, Collection, Mapping, Sequence
 from ..errors import ModelError, TrmsIdError
 from ..models.augment import PLACEMENT_KEYS, parse_effect
 from ..models.base import Model
-from ..models.roles import ModelRoles, roles
+from ..models.roles import ModelRoles, declarations, roles
 from ..models.terms import make_term, parse_qualified
 from . import generic as g
 from .base import Effect, EffectLibrary
@@ -173,7 +173,7 @@ def effect_from_entry(entry: Any, where: str, error: type[TrmsIdError] = ModelEr
 def _check_against(model: Model, eff: Effect, where: str) -> None:
     """A candidate's placement must exist in the model (the role-bound ones are embedded once to check)."""
     if eff.site is not None:
-        sites = model.structure.get("sites") or {}
+        sites = declarations(model).get("sites") or {}
         if eff.site not in sites:
             raise ModelError(f"{where}.at: model {model.name} has no site {eff.site!r} "
                              f"(sites: {', '.join(sites) or 'none'})")
@@ -184,23 +184,28 @@ def _check_against(model: Model, eff: Effect, where: str) -> None:
 
 
 def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
-                scales: SignalScales | None = None, generic: bool | Collection[str] = True,
+                scales: SignalScales | None = None, generic: bool | str | Collection[str] = "auto",
                 builtin: EffectLibrary | None = None) -> EffectLibrary:
     """The effects applicable to ``model`` (discovery.md §5), each knowing how to embed itself.
 
     Parameters
     ----------
     model : Model
-        The nominal model (built; its declared sites, roles and file candidates are in its structure).
+        The nominal model (built; its declared sites, roles and file candidates come with it, :func:`~trms_id.models.roles.declarations`).
     spec : ModelSpec, optional
         The spec that built ``model``; when given, each site-bound built-in effect is embedded once and
         dropped if the system cannot take it (a term reading a signal the site lacks).
     user_candidates : sequence
         Config candidates (``model.candidates`` entries or :class:`Effect` objects).
     scales : SignalScales, optional
-        Typical magnitudes from the data: generic grids and bounds are sized from them.
-    generic : bool or collection of str
-        Include the generic role effects (all, none, or these :data:`GENERIC_KINDS`).
+        Typical magnitudes from the data: generic grids and bounds are sized from them. Compute them
+        from a state trajectory at the nominal fit (discovery's smoothed x̂, or the fitted free run):
+        the levels of unmeasured storages are known only through the model.
+    generic : "auto", bool or collection of str
+        Include the generic role effects: ``"auto"`` (default) when no built-in site effect applies — a
+        system with its own library (the TRMS, the gyro, a user model declaring their sites) keeps it, any
+        other model gets the generic library —, ``True`` always (all kinds), ``False`` never, or only
+        these :data:`GENERIC_KINDS`.
     builtin : EffectLibrary, optional
         Site-bound effects to consider (default :func:`builtin_effects`), kept where the model has the site.
 
@@ -211,7 +216,7 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
         of them (same ``key`` and ``binds``), then the model file's ``CANDIDATES``, then ``user_candidates``.
     """
     r = roles(model)
-    sites = model.structure.get("sites") or {}
+    sites = declarations(model).get("sites") or {}
     chosen: list[Effect] = []
     for eff in builtin if builtin is not None else builtin_effects():
         if eff.site not in sites:
@@ -224,12 +229,16 @@ def library_for(model: Model, spec=None, user_candidates: Sequence[Any] = (), *,
                 continue
         chosen.append(eff)
     covered = {(e.key, e.binds) for e in chosen if e.key and e.binds}
+    if generic == "auto":
+        generic = not chosen
+    elif isinstance(generic, str):
+        raise ModelError(f"effect library: generic must be 'auto', true, false or a list of kinds, got {generic!r}")
     if generic:
         kinds = None if generic is True else tuple(generic)
         for eff in role_effects(model, r, scales, kinds):
             if (eff.key, eff.binds) not in covered:
                 chosen.append(eff)
-    extra = [(c, f"model {model.name}: CANDIDATES[{i}]") for i, c in enumerate(model.structure.get("candidates") or ())]
+    extra = [(c, f"model {model.name}: CANDIDATES[{i}]") for i, c in enumerate(declarations(model).get("candidates") or ())]
     extra += [(c, f"model.candidates[{i}]") for i, c in enumerate(user_candidates)]
     for entry, where in extra:
         eff = effect_from_entry(entry, where)
