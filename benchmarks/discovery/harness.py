@@ -184,6 +184,11 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
         "verdict": verdict, "found": found, "ambiguous": ambiguous, "top1": top1,
         "top1_correct": (not case.is_null) and top1 in correct_set,
         "rank_true": min((names.index(n) + 1 for n in correct_set if n in names), default=None),
+        # places of the truth in the two pre-refit rankings (output-space score, force-space R²), where known
+        "rank_true_score": min((c.rank_score for c in cands if c.effect.name in correct_set
+                                and getattr(c, "rank_score", None) is not None), default=None),
+        "rank_true_force": min((c.rank_force for c in cands if c.effect.name in correct_set
+                                and getattr(c, "rank_force", None) is not None), default=None),
         "ranking": names[:8], "candidates_scored": len(names),
         "correct": bool(correct), "false_alarm": case.is_null and verdict in NAMED,
         "false_named": false_named, "named": len(found) if verdict == "found" else (1 if verdict == "ambiguous" else 0),
