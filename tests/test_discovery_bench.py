@@ -342,3 +342,17 @@ def test_overview_is_the_rendering_of_the_committed_results():
             if p.is_file()]
     assert (HERE / "results.md").read_text() == harness.overview_markdown(docs, base), (
         "results.md is stale: python benchmarks/discovery/regenerate.py writes it")
+
+
+@pytest.mark.slow
+def test_quick_generic_subset_reproduces_the_committed_cases(tmp_path):
+    """The drift check of the benchmarks (CI): the quick subset of the generic suite (three user-model cases,
+    ~1 min on an idle machine) gives the verdict, named effects and top-1 candidate committed for those cases."""
+    committed = bench_run.result_paths("generic", False).with_suffix(".json")
+    if not committed.is_file():
+        pytest.fail("benchmarks/discovery/results_generic.json is not committed")
+    doc = bench_run.run_suite("generic", quick=True, workers=1, cache=tmp_path / "cache", out=tmp_path,
+                              verbose=False)
+    assert doc["header"]["complete"] and len(doc["records"]) == len(generic.cases(quick=True))
+    diffs = bench_run.compare_with_committed(doc, committed)
+    assert not diffs, "committed benchmark results no longer match the code (regenerate them):\n" + "\n".join(diffs)

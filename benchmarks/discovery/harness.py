@@ -5,7 +5,8 @@ A *suite* module (``selfgen``, ``mismatch``, ``generic``) exposes
 * ``TITLE``, ``NOTES`` (strings), ``FAMILIES`` (family name -> one-line description),
 * ``cases(seeds: int, quick: bool) -> list[Case]``,
 * ``run(case: Case) -> dict``: one discovery run, returning :func:`outcome_fields` plus suite details,
-* ``discovery_options() -> DiscoveryOptions`` (the thresholds, fixed before anything runs).
+* ``discovery_options() -> DiscoveryOptions`` and ``thresholds() -> dict`` (the decision thresholds, fixed before
+  anything runs and stored with every record).
 
 :func:`run_cases` runs the cases in worker processes (``spawn``), one JSON file per case in a cache directory, so
 a stopped run resumes where it stopped; a cached record is reused only if it was produced by the same code
