@@ -5,6 +5,7 @@
     python benchmarks/discovery/regenerate.py --quick      # quick subsets: each suite's --quick cases and the
                                                            # reduced-window measured case, compared (CI)
     python benchmarks/discovery/regenerate.py --only measured   # or: mismatch generic selfgen measured ci
+    python benchmarks/discovery/regenerate.py --only measured --cases emps_plain   # one measured case
 
 Committed results: ``benchmarks/discovery/results_<suite>.{json,md}`` (``run.py --suite``) and
 ``experiments/results/discovery_measured/<case>/`` plus ``summary.json`` (one run of ``trms-id discover`` per
@@ -81,6 +82,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="quick subsets only, compared with the committed results")
     ap.add_argument("--only", nargs="+", choices=TARGETS, help="restrict to these targets")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cases", nargs="+", metavar="CASE",
+                    help="measured cases to run (default: all; names of benchmarks.discovery.measured.ALL_CASES)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     targets = args.only or (("mismatch", "generic", "selfgen", "ci") if args.quick else TARGETS)
@@ -104,6 +107,8 @@ def main(argv=None) -> int:
         cases += list(measured.CASES)
     if "ci" in targets:
         cases.append(measured.CI_CASE)
+    if args.cases:
+        cases = [measured.case_by_name(n) for n in args.cases]
     if cases:
         rc = max(rc, regenerate_measured(cases, check=args.check or args.quick))
     print("no drift" if rc == 0 else "DRIFT: committed results no longer match the code")
