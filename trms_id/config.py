@@ -11,10 +11,12 @@ from typing import Any, Mapping
 import yaml
 
 from .differentiate import DerivativeSpec, parse_derivative
-from .errors import ConfigError
 from .data.units import to_si
+from .errors import ConfigError
+from .names import name_problem, safe_name
 
 INITIAL_STATE_MODES = ("estimate", "data", "fixed")
+C_INT_MAX = 2 ** 31 - 1  # IPOPT and CasADi take iteration counts and interval lengths as C ints
 ESTIMATION_METHODS = ("multiple_shooting", "single_shooting")
 HESSIANS = ("gauss-newton", "exact")
 
@@ -57,11 +59,13 @@ def _number(v: Any, path: str, *, positive: bool = False, allow_inf: bool = Fals
     return v
 
 
-def _int(v: Any, path: str, *, minimum: int = 0) -> int:
+def _int(v: Any, path: str, *, minimum: int = 0, maximum: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
         raise ConfigError(f"{path}: expected an integer, got {v!r}")
     if v < minimum:
         raise ConfigError(f"{path}: must be >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ConfigError(f"{path}: must be <= {maximum}, got {v}")
     return v
 
 
@@ -79,12 +83,25 @@ def _str(v: Any, path: str, choices: tuple[str, ...] | None = None) -> str:
     return v
 
 
-def _str_list(v: Any, path: str) -> tuple[str, ...]:
+def _str_list(v: Any, path: str, *, unique: bool = False) -> tuple[str, ...]:
     if isinstance(v, str):
         return (v,)
     if not isinstance(v, (list, tuple)):
         raise ConfigError(f"{path}: expected a list of names, got {v!r}")
-    return tuple(_str(x, f"{path}[{i}]") for i, x in enumerate(v))
+    out = tuple(_str(x, f"{path}[{i}]") for i, x in enumerate(v))
+    if unique:
+        for i, x in enumerate(out):
+            if x in out[:i]:
+                raise ConfigError(f"{path}[{i}]: {x!r} is listed twice (first at {path}[{out.index(x)}])")
+    return out
+
+
+def _name(v: Any, path: str) -> str:
+    """A name that becomes a file or folder name (run folder, figure, dataset): see trms_id.names."""
+    problem = name_problem(v)
+    if problem is not None:
+        raise ConfigError(f"{path}: {problem}")
+    return v
 
 
 # --- config objects ------------------------------------------------------------------------
@@ -222,17 +239,101 @@ class FitConfig:
 TOP_KEYS = ("name", "description", "model", "parameters", "data", "estimation", "report")
 
 
+MAX_YAML_NODES = 100_000
+"""Most values (scalars, lists, mappings, counted once per use) a config may expand to. Real configs hold
+a few hundred; YAML aliases (``&a`` ... ``*a``) can make a few lines expand exponentially (an
+"alias bomb"), which every later walk over the config (hashing, writing) would then pay for."""
+
+
 def read_yaml(path: str | Path) -> Any:
-    """The YAML content of a config file; a missing, non-UTF-8 or malformed file is a ConfigError."""
+    """The YAML content of a config file; a missing, non-UTF-8 or malformed file is a ConfigError.
+
+    Stricter than ``yaml.safe_load``: a key given twice in one mapping (YAML keeps the last one
+    silently), a recursive alias, or a document expanding to more than :data:`MAX_YAML_NODES`
+    values is an error naming the YAML path and line.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {path} does not exist")
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text: {exc}") from None
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_yaml_tree(node, path)
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a config") from None
+    finally:
+        loader.dispose()
+
+
+def _yaml_key(node: yaml.Node) -> str:
+    return str(node.value) if isinstance(node, yaml.ScalarNode) else f"<{node.id}>"
+
+
+def _check_yaml_tree(root: yaml.Node, path: Path) -> None:
+    """Refuse duplicate keys, recursive aliases and alias expansion beyond MAX_YAML_NODES.
+
+    One iterative depth-first walk over the composed node graph (aliases are shared nodes, so each
+    node is visited once and its expanded size computed from its children's).
+    """
+    size: dict[int, int] = {}
+    on_stack: set[int] = set()
+    stack: list[tuple[yaml.Node, str, bool]] = [(root, "", False)]
+    while stack:
+        node, where, done = stack.pop()
+        key = id(node)
+        if done:
+            on_stack.discard(key)
+            children = _yaml_children(node)
+            total = 1 + sum(size[id(c)] for _, c in children)
+            size[key] = total
+            if total > MAX_YAML_NODES:
+                raise ConfigError(f"{path}: {where or 'config'}: expands to more than {MAX_YAML_NODES} values "
+                                  f"through YAML aliases (&anchor ... *anchor); a fit config needs far fewer "
+                                  f"(line {node.start_mark.line + 1})")
+            continue
+        if key in size:
+            continue
+        if key in on_stack:
+            raise ConfigError(f"{path}: {where or 'config'}: a YAML alias refers to a mapping or list that "
+                              f"contains it (line {node.start_mark.line + 1})")
+        on_stack.add(key)
+        if isinstance(node, yaml.MappingNode):
+            first: dict[str, int] = {}
+            for k, _ in node.value:
+                if k.tag == "tag:yaml.org,2002:merge":
+                    continue  # merged keys may be overridden: that is what a merge is for
+                name = _yaml_key(k)
+                line = k.start_mark.line + 1
+                if name in first:
+                    raise ConfigError(f"{path}: {where + '.' if where else ''}{name}: key given twice in one "
+                                      f"mapping (lines {first[name]} and {line}); YAML would silently keep "
+                                      "the second")
+                first[name] = line
+        stack.append((node, where, True))
+        for label, child in reversed(_yaml_children(node)):
+            stack.append((child, f"{where}.{label}" if where and not label.startswith("[") else
+                          f"{where}{label}", False))
+
+
+def _yaml_children(node: yaml.Node) -> list[tuple[str, yaml.Node]]:
+    if isinstance(node, yaml.MappingNode):
+        out = []
+        for k, v in node.value:
+            out.append((_yaml_key(k), k))
+            out.append((_yaml_key(k), v))
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [(f"[{i}]", v) for i, v in enumerate(node.value)]
+    return []
 
 
 def load_config(path: str | Path) -> FitConfig:
@@ -248,7 +349,12 @@ def parse_config(raw: Any, path: Path | None = None) -> FitConfig:
         raise ConfigError(f"{where}: the config is empty")
     _keys(raw, TOP_KEYS, "config")
     base = path.parent if path is not None else Path.cwd()
-    name = _str(raw.get("name", path.stem if path is not None else "fit"), "name")
+    # The name is the default run folder (./runs/<name>) and names golden and fleet files: a single
+    # path component. A given name must be one; the default (the file's stem) is made one.
+    name = _name(raw["name"], "name") if "name" in raw else safe_name(path.stem if path is not None else "fit", "fit")
+    if "description" in raw and not isinstance(raw["description"], str):
+        raise ConfigError(f"description: expected text, got {type(raw['description']).__name__} "
+                          f"{str(raw['description'])[:60]}")
     if "model" not in raw:
         raise ConfigError("model: missing (a registry name, or a mapping with name/file)")
     if "data" not in raw:
@@ -330,10 +436,13 @@ def _parse_columns(v: Any, path: str) -> dict[str, ColumnMap]:
         unit = _str(s["unit"], f"{p}.unit") if "unit" in s else None
         if unit is not None:
             to_si(unit, f"{p}.unit")
+        scale = _number(s.get("scale", 1.0), f"{p}.scale")
+        if scale == 0.0:
+            raise ConfigError(f"{p}.scale: 0 would turn the column into zeros (use a negative scale to flip a sign)")
         out[sig] = ColumnMap(
             column=_str(s.get("column", sig), f"{p}.column"),
             unit=unit,
-            scale=_number(s.get("scale", 1.0), f"{p}.scale"),
+            scale=scale,
             offset=_number(s.get("offset", 0.0), f"{p}.offset"),
             derivative=parse_derivative(s.get("derivative"), f"{p}.derivative"),
         )
@@ -366,7 +475,7 @@ def _parse_source(v: Any, path: str, base: Path) -> DataSource:
     return DataSource(
         path=file,
         measured=_str(s["measured"], f"{path}.measured") if "measured" in s else None,
-        name=_str(s["name"], f"{path}.name") if "name" in s else None,
+        name=_name(s["name"], f"{path}.name") if "name" in s else None,
         columns=_parse_columns(s.get("columns"), f"{path}.columns"),
         window=window,
         resample=_number(s["resample"], f"{path}.resample", positive=True) if "resample" in s else None,
@@ -393,7 +502,7 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
         train=train,
         validation=split("validation"),
         test=split("test"),
-        outputs=_str_list(d["outputs"], "data.outputs") if "outputs" in d else (),
+        outputs=_str_list(d["outputs"], "data.outputs", unique=True) if "outputs" in d else (),
         columns=_parse_columns(d.get("columns"), "data.columns"),
     )
 
@@ -423,6 +532,8 @@ def _parse_estimation(v: Any) -> EstimationConfig:
     for k, s in sigma.items():
         if s * s == 0.0 or not math.isfinite(1.0 / (s * s)):
             raise ConfigError(f"estimation.noise_sigma.{k}: {s!r} is too small (its weight 1/σ² overflows)")
+        if not math.isfinite(s * s):
+            raise ConfigError(f"estimation.noise_sigma.{k}: {s!r} is too large (σ² overflows)")
     for k, w in weights.items():
         if not math.isfinite(w):
             raise ConfigError(f"estimation.output_weights.{k}: must be finite")
@@ -431,14 +542,14 @@ def _parse_estimation(v: Any) -> EstimationConfig:
     return EstimationConfig(
         method=_str(e.get("method", d.method), "estimation.method", ESTIMATION_METHODS),
         shooting_interval=_int(e.get("shooting_interval", d.shooting_interval), "estimation.shooting_interval",
-                               minimum=1),
+                               minimum=1, maximum=C_INT_MAX),
         integrator=integ,
         initial_states=init,
         output_weights=weights,
         noise_sigma=sigma,
         hessian=_str(e.get("hessian", d.hessian), "estimation.hessian", HESSIANS),
         tol=_number(e.get("tol", d.tol), "estimation.tol", positive=True),
-        max_iter=_int(e.get("max_iter", d.max_iter), "estimation.max_iter", minimum=1),
+        max_iter=_int(e.get("max_iter", d.max_iter), "estimation.max_iter", minimum=1, maximum=C_INT_MAX),
         linear_solver=_str(e.get("linear_solver", d.linear_solver), "estimation.linear_solver",
                            ("mumps", "spral", "ma27", "ma57", "ma86", "ma97")),
         multistart=_int(e.get("multistart", d.multistart), "estimation.multistart", minimum=1),
@@ -503,7 +614,9 @@ def parse_simulation_config(raw: Any, path: Path | None = None) -> SimulationCon
     _keys(integ, ("method", "substeps", "rtol", "atol", "degree"), "integrator")
     return SimulationConfig(
         path=path,
-        name=_str(raw.get("name", raw.get("experiment", path.stem if path else "simulation")), "name"),
+        # the dataset's file stem: the same rule as a fit's name
+        name=(_name(raw["name"], "name") if "name" in raw else
+              safe_name(str(raw.get("experiment") or (path.stem if path else "simulation")), "simulation")),
         model=_parse_model(raw["model"], base),
         parameters=params,
         experiment=_str(raw["experiment"], "experiment") if "experiment" in raw else None,

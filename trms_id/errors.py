@@ -19,3 +19,11 @@ class ModelError(TrmsIdError):
 
 class EstimationError(TrmsIdError):
     """An estimation problem cannot be set up (the solver failing is a result, not this error)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by the command line's handler so that cleanup code runs.
+
+    Not a TrmsIdError: it is how a run ends, not what was wrong. A KeyboardInterrupt subclass, so code
+    that stops cleanly on Ctrl-C stops cleanly on SIGTERM too.
+    """

@@ -338,10 +338,12 @@ def run_task(config: FitConfig, task: FleetTask) -> dict:
         try:
             outcome = run_fit(task_config(config, task), out=run_dir)
             record.update(_result_fields(outcome))
-        except TrmsIdError as exc:
+        except TrmsIdError as exc:  # bad data or config: the user's to fix (exit 2 when every task has one)
             record["error"] = f"{type(exc).__name__}: {exc}"
+            record["error_kind"] = "input"
         except Exception as exc:  # a task's crash is that task's result, never the fleet's
             record["error"] = f"{type(exc).__name__}: {exc}"
+            record["error_kind"] = "crash"
             record["traceback"] = traceback.format_exc()
         if run_dir.is_dir():
             files = {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in sorted(run_dir.rglob("*"))
@@ -474,6 +476,8 @@ def run_fleet(plan: FleetPlan, out: str | Path, *, scheduler: str | None = None,
         raise ConfigError(f"--workers: expected a positive integer, got {workers!r}")
     if max_tasks is not None and (isinstance(max_tasks, bool) or not isinstance(max_tasks, int) or max_tasks < 0):
         raise ConfigError(f"--max-tasks: expected a non-negative integer, got {max_tasks!r}")
+    from .reporting.run_folder import run_status
+
     folder = _prepare_folder(Path(out), plan)
     todo = [t for t in plan.tasks if not _finished(folder, t)]
     todo_ids = {t.task_id for t in todo}
@@ -481,18 +485,42 @@ def run_fleet(plan: FleetPlan, out: str | Path, *, scheduler: str | None = None,
     run_now = todo if max_tasks is None else todo[:max_tasks]
     ran: list[str] = []
     address, n_workers = "", 0
-    try:
-        if run_now:
-            with _dask_client(scheduler, workers, connect_timeout) as client:
-                address = str(client.scheduler.address)
-                n_workers = len(client.scheduler_info().get("workers", {}))
-                ran = _run_tasks(client, plan, run_now, folder, progress)
-    finally:
-        records = [r for r in (_read_record(folder, t) for t in plan.tasks) if r is not None]
-        summary = summarize(plan, records)
-        write_outputs(folder, plan, records, summary)
-    pending = [t.task_id for t in plan.tasks if _read_record(folder, t) is None]
-    return FleetOutcome(folder, plan, records, summary, ran, skipped, pending, address, n_workers)
+    # status.json of the whole fleet: interrupted / error when this call does not return normally
+    with run_status(folder) as status:
+        try:
+            if run_now:
+                with _dask_client(scheduler, workers, connect_timeout) as client:
+                    address = str(client.scheduler.address)
+                    n_workers = len(client.scheduler_info().get("workers", {}))
+                    ran = _run_tasks(client, plan, run_now, folder, progress)
+        finally:
+            records = [r for r in (_read_record(folder, t) for t in plan.tasks) if r is not None]
+            summary = summarize(plan, records)
+            write_outputs(folder, plan, records, summary)
+        pending = [t.task_id for t in plan.tasks if _read_record(folder, t) is None]
+        outcome = FleetOutcome(folder, plan, records, summary, ran, skipped, pending, address, n_workers)
+        status.finish(*fleet_status(outcome), counts=summary["counts"])
+    return outcome
+
+
+def fleet_status(outcome: "FleetOutcome") -> tuple[str, str]:
+    """(status, message) of a fleet run for ``status.json`` (see ``run_folder.STATUSES``).
+
+    ``converged``: every unit and resample has a converged start and nothing is left to run;
+    ``error``: nothing converged and every task stopped on a configuration or data error (e.g. only
+    corrupt datasets); ``failed``: nothing converged; ``partial``: the rest.
+    """
+    c = outcome.summary["counts"]
+    counts = (f"{c['converged']} of {c['tasks']} tasks converged, {c['failed']} solver failed, "
+              f"{c['error']} errors, {c['pending']} not run")
+    if outcome.all_succeeded:
+        return "converged", counts
+    if not outcome.any_succeeded and not outcome.pending:
+        errors = [r for r in outcome.records if r.get("status") == "error"]
+        if errors and len(errors) == len(outcome.records) and all(r.get("error_kind") == "input" for r in errors):
+            return "error", f"every task stopped on a configuration or data error ({counts}); first: {errors[0]['error']}"
+        return "failed", counts
+    return "partial", counts
 
 
 @contextmanager
@@ -544,7 +572,7 @@ def _run_tasks(client, plan: FleetPlan, tasks: Sequence[FleetTask], folder: Path
             payload = fut.result()
         except Exception as exc:  # the task could not run: lost worker (KilledWorker), cancelled, ...
             payload = {"record": {**task.to_dict(), "status": "error", "error": f"{type(exc).__name__}: {exc}",
-                                  "wall_time": math.nan, "worker": ""}, "files": {}}
+                                  "error_kind": "lost", "wall_time": math.nan, "worker": ""}, "files": {}}
         record = payload["record"]
         _write_task(folder, task, record, payload["files"])
         ran.append(task.task_id)
@@ -572,10 +600,18 @@ def _prepare_folder(folder: Path, plan: FleetPlan) -> Path:
                 raise ConfigError(f"--out: {folder} holds a fleet run with a different {key.replace('_', ' ')} "
                                   f"({old.get(key)!r}, now {value!r}); resume only with the same config, "
                                   "--seed and --blocks, or use another output folder")
+    elif folder.exists() and not folder.is_dir():
+        raise ConfigError(f"--out: {folder} exists and is a file, not a folder")
     elif folder.exists() and any(folder.iterdir()):
         raise ConfigError(f"--out: {folder} exists and is not a fit-many folder (no fleet.json); "
                           "use a new or empty folder")
-    (folder / "tasks").mkdir(parents=True, exist_ok=True)
+    try:
+        (folder / "tasks").mkdir(parents=True, exist_ok=True)
+        write_json(meta.with_suffix(".json.tmp"), {})
+        meta.with_suffix(".json.tmp").unlink()
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot create or write the folder {folder}: "
+                          f"{exc.strerror or type(exc).__name__}") from None
     write_json(meta, {
         "format": FORMAT, **plan.fingerprint(),
         "config": str(plan.config.path) if plan.config.path else None, "model": plan.model_name,

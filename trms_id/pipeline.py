@@ -16,7 +16,7 @@ from .differentiate import derivative_unit, differentiate
 from .errors import ConfigError, DataError, ModelError
 from .integrators import IntegratorOptions
 from .models.base import Model
-from .models.registry import build_model, load_system_file
+from .models.registry import build_model, get_system, load_system_file
 from .params import ParameterSet
 from .data.units import known_units, to_si
 
@@ -29,7 +29,13 @@ SPLITS = ("train", "validation", "test")
 
 def model_from_config(mc: ModelConfig) -> Model:
     """Build the configured model (registry name or user file) with its terms and options."""
-    system = load_system_file(mc.file) if mc.file is not None else mc.name
+    if mc.file is not None:
+        system = load_system_file(mc.file)
+    else:
+        try:
+            system = get_system(mc.name)
+        except ModelError as exc:
+            raise ConfigError(f"model.name: {exc}") from None
     return build_model(system, terms=mc.terms, add=mc.add, options=mc.options)
 
 
@@ -92,7 +98,10 @@ def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapp
     else:
         from .data.measured import load_measured  # only configs with measured data need the manifest
 
-        raw = load_measured(src.measured)
+        try:
+            raw = load_measured(src.measured)
+        except DataError as exc:
+            raise DataError(f"{where}.measured: {exc}") from None
     mapping = {**defaults, **src.columns}
     unknown = [k for k in src.columns if k not in needed]
     if unknown:
@@ -137,6 +146,10 @@ def _resample(ds: Dataset, dt: float, where: str) -> Dataset:
     ratio = dt / ds.dt
     if ratio < 1 - 1e-9:
         raise ConfigError(f"{where}.resample: {dt:g} s is finer than the recorded step {ds.dt:g} s")
+    duration = float(ds.t[-1] - ds.t[0])
+    if not dt * 2 <= duration * (1 + 1e-9):
+        raise ConfigError(f"{where}.resample: a step of {dt:g} s leaves fewer than three samples of the "
+                          f"{duration:g} s record {ds.name}")
     k = round(ratio)
     if abs(ratio - k) < 1e-6:
         idx = np.arange(0, ds.n, k)
@@ -157,7 +170,7 @@ def measured_outputs(cfg: FitConfig, model: Model) -> tuple[str, ...]:
 
 
 def initial_state_spec(cfg: FitConfig, model: Model, ds: Dataset, src: DataSource,
-                       outputs: Sequence[str]) -> tuple[dict[str, float], tuple[str, ...]]:
+                       outputs: Sequence[str], where: str = "data") -> tuple[dict[str, float], tuple[str, ...]]:
     """Initial values and the names of estimated initial states for one experiment.
 
     Modes per state (``estimation.initial_states``): ``estimate`` (free; guess from the data when
@@ -172,7 +185,8 @@ def initial_state_spec(cfg: FitConfig, model: Model, ds: Dataset, src: DataSourc
                           f"{unknown[0]!r} (states: {', '.join(model.state_names)})")
     bad = [k for k in src.x0 if k not in model.state_names]
     if bad:
-        raise ConfigError(f"data: x0.{bad[0]}: model {model.name} has no state {bad[0]!r}")
+        raise ConfigError(f"{where}.x0.{bad[0]}: model {model.name} has no state {bad[0]!r} "
+                          f"(states: {', '.join(model.state_names)})")
     x0: dict[str, float] = {}
     free: list[str] = []
     for s in model.states:
@@ -223,24 +237,52 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
         for i, src in enumerate(sources):
             where = f"data.{split}[{i}]"
             ds = load_source(src, cfg.data.columns, needed, where)
-            x0, free = initial_state_spec(cfg, model, ds, src, outputs)
+            x0, free = initial_state_spec(cfg, model, ds, src, outputs, where)
             exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
                              outputs=outputs, x0=x0, x0_free=free)
+            for j, other in enumerate(loaded.experiments[split]):
+                if other.name == exp.name:
+                    raise ConfigError(f"{where}: experiment name {exp.name!r} is already used by data.{split}[{j}]; "
+                                      f"give one of them its own name (e.g. name: {exp.name}_{i})")
             loaded.datasets[split].append(ds)
             loaded.experiments[split].append(exp)
+    _check_shooting_grid(cfg, loaded)
     return loaded
+
+
+def _check_shooting_grid(cfg: FitConfig, loaded: LoadedData) -> None:
+    """Multiple shooting needs intervals shorter than each record (the held-out fits use the same grid).
+
+    An interval spanning the whole record is single shooting unrolled into one graph of every
+    sample, at many times the time and memory of the multiple-shooting problem.
+    """
+    e = cfg.estimation
+    if e.method != "multiple_shooting":
+        return
+    for split, exps in loaded.experiments.items():
+        for i, exp in enumerate(exps):
+            if e.shooting_interval >= exp.n:
+                raise ConfigError(f"estimation.shooting_interval: {e.shooting_interval} samples is not shorter than "
+                                  f"data.{split}[{i}] ({exp.name}, {exp.n} samples); one interval would span the "
+                                  "whole record. Use fewer samples per interval, or estimation.method: "
+                                  "single_shooting")
 
 
 # --- estimation ------------------------------------------------------------------------------
 
 def estimation_options(cfg: FitConfig):
     from .estimation import EstimationOptions
+    from .estimation.options import linear_solver_available
 
     e = cfg.estimation
     try:
         integ = IntegratorOptions.from_mapping(e.integrator, "estimation.integrator")
     except ModelError as exc:
         raise ConfigError(str(exc)) from None
+    if not linear_solver_available(e.linear_solver):
+        raise ConfigError(f"estimation.linear_solver: {e.linear_solver!r} is not available in this IPOPT build "
+                          "(the HSL solvers ma27/ma57/ma86/ma97 need the separately licensed HSL library); "
+                          "use mumps")
     return EstimationOptions(method=e.method, shooting_interval=e.shooting_interval, integrator=integ,
                              hessian=e.hessian, output_weights=dict(e.output_weights),
                              noise_sigma=dict(e.noise_sigma), tol=e.tol, max_iter=e.max_iter,
@@ -257,6 +299,7 @@ class FitOutcome:
     result: object
     evaluation: dict
     success: bool
+    status: str = ""  # the final status written to status.json (trms_id.reporting.run_folder.STATUSES)
 
 
 def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None,
@@ -330,10 +373,16 @@ def _fit_held_out(model: Model, params: ParameterSet, exp, integrator, options, 
 
 def run_fit(config: FitConfig | str | Path, out: Path | None = None,
             progress: Callable | None = None) -> FitOutcome:
-    """Run a whole fit; the run folder is written even when the solver fails."""
+    """Run a whole fit; the run folder is written even when the solver fails.
+
+    Everything the config and the data can be checked for is checked before the run folder is
+    created (a ConfigError / DataError then leaves nothing behind). From the moment the folder
+    exists, every way out — converged, failed, an error, an interrupt — leaves ``status.json`` with a
+    final status (:func:`trms_id.reporting.run_folder.run_status`).
+    """
     from .estimation import EstimationProblem
     from .reporting.fit_report import write_fit_outputs
-    from .reporting.run_folder import create_run_folder, write_status, write_yaml
+    from .reporting.run_folder import create_run_folder, run_status, write_yaml
 
     cfg = config if isinstance(config, FitConfig) else load_config(config)
     model = model_from_config(cfg.model)
@@ -343,21 +392,27 @@ def run_fit(config: FitConfig | str | Path, out: Path | None = None,
     options = estimation_options(cfg)
     problem = EstimationProblem(model, loaded.experiments["train"], params, options,
                                 per_experiment)  # validates inputs
-    folder = create_run_folder(out or cfg.report.folder or Path.cwd() / "runs" / cfg.name)
-    write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
-    write_status(folder, "running")
-    try:
+    folder = create_run_folder(*default_run_folder(cfg, out))
+    with run_status(folder) as status:
+        write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
         result = problem.solve(progress=progress)
-    except Exception as exc:
-        write_status(folder, "error", f"{type(exc).__name__}: {exc}")
-        raise
-    fitted = result.parameters
-    # Held-out initial-state fits weight the outputs as training did.
-    evaluation = evaluate(model, fitted, loaded, result, options.integrator,
-                          replace(options, output_weights=problem.output_weights()), per_experiment)
-    write_fit_outputs(folder, cfg, model, result, evaluation, loaded)
-    write_status(folder, "converged" if result.success else "failed", str(result.message))
-    return FitOutcome(folder, model, result, evaluation, bool(result.success))
+        fitted = result.parameters
+        # Held-out initial-state fits weight the outputs as training did.
+        evaluation = evaluate(model, fitted, loaded, result, options.integrator,
+                              replace(options, output_weights=problem.output_weights()), per_experiment)
+        write_fit_outputs(folder, cfg, model, result, evaluation, loaded)
+        final = "converged" if result.success else "failed"
+        status.finish(final, str(result.message))
+    return FitOutcome(folder, model, result, evaluation, bool(result.success), final)
+
+
+def default_run_folder(cfg: FitConfig, out: Path | None, suffix: str = "") -> tuple[Path, str]:
+    """(folder, what named it): ``out`` (--out), else ``report.folder``, else ``./runs/<name><suffix>``."""
+    if out is not None:
+        return Path(out), "--out"
+    if cfg.report.folder is not None:
+        return cfg.report.folder, "report.folder"
+    return Path.cwd() / "runs" / f"{cfg.name}{suffix}", f"name (the default run folder ./runs/{cfg.name}{suffix})"
 
 
 def _column_dict(c: ColumnMap) -> dict:
@@ -551,9 +606,15 @@ def run_regress(configs: Sequence[str | Path], golden_dir: Path, work_dir: Path,
                 configs.append((golden_dir / json.loads(f.read_text(encoding="utf-8"))["config"]).resolve())
             except (KeyError, json.JSONDecodeError) as exc:
                 raise ConfigError(f"{f}: not a golden file ({exc})") from None
+    # Every config and golden file is checked before the first (long) refit.
+    loaded_configs = [(cfg_path, load_config(cfg_path)) for cfg_path in configs]
+    if not update:
+        for cfg_path, cfg in loaded_configs:
+            if not (golden_dir / f"{cfg.name}.json").is_file():
+                raise ConfigError(f"regress: no golden file {golden_dir / (cfg.name + '.json')} for {cfg_path}; "
+                                  "create it with --update")
     outcomes = []
-    for cfg_path in configs:
-        cfg = load_config(cfg_path)
+    for cfg_path, cfg in loaded_configs:
         golden_path = golden_dir / f"{cfg.name}.json"
         fit = run_fit(cfg, out=Path(work_dir) / cfg.name, progress=progress)
         doc = json.loads((fit.folder / "result.json").read_text(encoding="utf-8"))
@@ -565,8 +626,6 @@ def run_regress(configs: Sequence[str | Path], golden_dir: Path, work_dir: Path,
             diff = write_golden(golden_path, golden_from_result(cfg.name, rel, doc, old_tol))
             outcomes.append(RegressOutcome(cfg.name, None, diff, golden_path))
             continue
-        if not golden_path.is_file():
-            raise ConfigError(f"regress: no golden file {golden_path} for {cfg_path}; create it with --update")
         golden = json.loads(golden_path.read_text(encoding="utf-8"))
         outcomes.append(RegressOutcome(cfg.name, compare_to_golden(golden, doc), "", golden_path))
     return outcomes

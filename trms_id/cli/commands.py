@@ -78,12 +78,16 @@ def cmd_fit(args) -> int:
     columns = {split: split_mse(outcome.evaluation, split) for split in ("train", "validation", "test")
                if outcome.evaluation.get(split)}
     table = MseTable.from_mapping(columns, labels, title="free-run MSE per split")
-    status = "converged" if outcome.success else "FAILED"
-    _print(f"{outcome.model.name}: solver {status} ({res.status}) after {res.iterations} iterations, "
+    solver = "converged" if outcome.success else "FAILED"
+    _print(f"{outcome.model.name}: solver {solver} ({res.status}) after {res.iterations} iterations, "
            f"{res.wall_time_init + res.wall_time_build + res.wall_time_solve:.1f} s")
     _print(table.to_markdown())
-    _print(f"run folder: {outcome.folder}")
-    return 0 if outcome.success else 1
+    _print(f"run folder: {outcome.folder} (status: {outcome.status})")
+    return FIT_EXIT_CODES.get(outcome.status, 1)
+
+
+FIT_EXIT_CODES = {"converged": 0, "unreliable": 1, "failed": 1}
+"""Exit code of a fit that ran to its end, by final status (errors and interrupts are handled by main)."""
 
 
 def cmd_compare(args) -> int:
@@ -97,7 +101,8 @@ def cmd_compare(args) -> int:
     first = load_run(args.runs[0]).model
     labels = {o.name: (o.description or o.name) for o in first.outputs}
     mse = MseTable.from_mapping(table, labels, title="free-run mean square error on the comparison data")
-    folder = create_run_folder(Path(args.out) if args.out else Path.cwd() / "runs" / "compare")
+    folder = create_run_folder(Path(args.out) if args.out else Path.cwd() / "runs" / "compare",
+                               "--out" if args.out else "the default folder ./runs/compare")
     (folder / "comparison.md").write_text(mse.to_markdown(), encoding="utf-8")
     (folder / "comparison.csv").write_text(mse.to_csv(), encoding="utf-8")
     (folder / "comparison.tex").write_text(mse.to_latex(), encoding="utf-8")

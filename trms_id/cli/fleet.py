@@ -5,8 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_SOLVER_FAILED, EXIT_PARTIAL = 0, 1, 3
-"""0: every task converged; 1: no unit converged; 3: partial — some tasks failed, errored or were not run."""
+EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE, EXIT_PARTIAL = 0, 1, 2, 3
+"""0: every task converged; 1: no unit converged; 2: every task stopped on a configuration or data error;
+3: partial — some tasks failed, errored or were not run."""
 
 
 class _Counter:
@@ -27,13 +28,15 @@ class _Counter:
         print(msg, file=self._stream, flush=True)
 
 
+FLEET_EXIT_CODES = {"converged": EXIT_OK, "failed": EXIT_SOLVER_FAILED, "error": EXIT_USAGE, "partial": EXIT_PARTIAL}
+
+
 def fleet_exit_code(outcome) -> int:
-    """0 every task converged, 3 partial (some failed, errored or pending), 1 nothing converged."""
-    if outcome.all_succeeded:
-        return EXIT_OK
-    if not outcome.any_succeeded and not outcome.pending:
-        return EXIT_SOLVER_FAILED
-    return EXIT_PARTIAL
+    """0 every task converged, 3 partial (some failed, errored or pending), 1 nothing converged,
+    2 nothing converged because every task stopped on a configuration or data error."""
+    from ..fleet import fleet_status
+
+    return FLEET_EXIT_CODES[fleet_status(outcome)[0]]
 
 
 def cmd_fit_many(args) -> int:

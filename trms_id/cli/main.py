@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import signal
 import sys
-from typing import Sequence
+from typing import Iterator, Sequence
 
-from ..errors import TrmsIdError
+from ..errors import Terminated, TrmsIdError
 
 EXIT_OK, EXIT_SOLVER_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143  # 128 + signal number, as a shell reports a signalled process
 
 # Commands implemented outside trms_id.cli.commands (one module per larger feature).
 _COMMAND_MODULES = {"fit-many": "fleet", "discover": "discover", "bench-discovery": "discover"}
@@ -71,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
                          "after every new acceptance (dropped when no longer significant)")
+    dc.add_argument("--quiet", action="store_true", help="no live progress")
 
     bd = sub.add_parser("bench-discovery", help="undeclared-effect benchmark of the discovery loop")
     bd.add_argument("--suite", choices=["yaw", "2dof", "gyro", "all"], default="all",
@@ -96,16 +100,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Command modules are imported late so that `trms-id --help` stays fast.
     module = importlib.import_module(f"trms_id.cli.{_COMMAND_MODULES.get(args.command, 'commands')}")
     try:
-        return getattr(module, f"cmd_{args.command.replace('-', '_')}")(args)
+        with _sigterm_raises():
+            return getattr(module, f"cmd_{args.command.replace('-', '_')}")(args)
     except TrmsIdError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # output piped into e.g. `head`: not an error of ours
         sys.stderr.close()
         return EXIT_OK
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return EXIT_SIGTERM
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SIGINT
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While a command runs, SIGTERM raises :class:`Terminated` in the main thread (as SIGINT raises
+    KeyboardInterrupt), so run folders get their final status and clusters are shut down."""
+    def handler(signum, frame):  # noqa: ARG001 — the signal module's signature
+        raise Terminated()
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. main() called from a worker thread): leave it alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,6 +13,7 @@ import numpy as np
 import yaml
 
 from ..errors import DataError
+from ..names import FILE_STEM
 from .units import known_units, to_si
 
 FORMAT = "trms-id-dataset-1"
@@ -178,7 +179,7 @@ def _validate(ds: Dataset, required: tuple[str, ...], source: str, rtol: float, 
 
 
 # --- writing -------------------------------------------------------------------------------
-_STEM = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
+_STEM = FILE_STEM  # the one rule for names that become file names (trms_id.names)
 
 
 def _plain(value: Any, where: str) -> Any:

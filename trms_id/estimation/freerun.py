@@ -22,7 +22,9 @@ def free_run(model: Model, experiment: Experiment, params: ParameterSet | Mappin
     Parameters
     ----------
     params : ParameterSet, mapping name -> value, or (np,) array
-        Parameter values (model defaults for names not given).
+        Parameter values (model defaults for names not given). A ParameterSet is used as it is,
+        with its own bounds: a config may widen the model's default bounds, and the values fitted
+        inside the widened bounds must simulate without being re-checked against the defaults.
     x0 : mapping state -> value or (nx,) array
         Initial state (experiment ``x0`` / model defaults for states not given).
     integrator : IntegratorOptions, optional
@@ -34,8 +36,6 @@ def free_run(model: Model, experiment: Experiment, params: ParameterSet | Mappin
         With algebraic variables solved at every sample for the input held from that sample on
         (the convention of the estimator's output residuals).
     """
-    if isinstance(params, ParameterSet):
-        params = params.value_dict()
     if isinstance(x0, Mapping):
         x0 = {**experiment.x0, **x0}
     elif x0 is None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -13,6 +14,28 @@ from ..integrators import IntegratorOptions
 METHODS = ("multiple_shooting", "single_shooting")
 HESSIANS = ("gauss-newton", "exact")
 INIT_NODES = ("data", "simulation")
+C_INT_MAX = 2 ** 31 - 1  # IPOPT reads max_iter as a C int; larger values are refused, not wrapped
+
+
+@functools.lru_cache(maxsize=None)
+def linear_solver_available(name: str) -> bool:
+    """Whether IPOPT in this CasADi build can use the sparse linear solver ``name`` (ma27, ma57, ...).
+
+    The HSL solvers are separately licensed and often missing; IPOPT then fails with
+    ``Invalid_Option`` before its first iteration. A one-variable problem (a few milliseconds,
+    once per solver name and process) finds out before the real problem is built.
+    """
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    probe = ca.nlpsol("linear_solver_probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                      {"ipopt.linear_solver": name, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                       "ipopt.max_iter": 1, "print_time": False})
+    try:
+        probe(x0=0.0)
+    except RuntimeError:
+        return False
+    return probe.stats().get("return_status") != "Invalid_Option"
 
 
 @dataclass(frozen=True)
@@ -102,8 +125,8 @@ class EstimationOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 fail(name, f"must be a positive integer, got {v!r}")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 0:
-            fail("max_iter", f"must be a non-negative integer, got {self.max_iter!r}")
+        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or not 0 <= self.max_iter <= C_INT_MAX:
+            fail("max_iter", f"must be an integer in [0, {C_INT_MAX}], got {self.max_iter!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             fail("seed", f"must be an integer, got {self.seed!r}")
         for name in ("tol", "identifiability_tol", "weak_tol", "bound_tol"):
@@ -124,6 +147,8 @@ class EstimationOptions:
             for k, v in spec.items():
                 if not isinstance(v, (int, float)) or isinstance(v, bool) or not (math.isfinite(v) and v > 0):
                     fail(f"{name}.{k}", f"must be a positive number, got {v!r}")
+                if name == "noise_sigma" and not (math.isfinite(float(v) * v) and float(v) * v > 0):
+                    fail(f"{name}.{k}", f"{v!r} is out of range (its weight 1/σ² is not a finite positive number)")
                 clean[str(k)] = float(v)
             # Plain dict copies (not MappingProxyType) so that options pickle to worker processes.
             object.__setattr__(self, name, clean)

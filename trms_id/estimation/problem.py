@@ -412,6 +412,9 @@ class EstimationProblem:
                 w = np.asarray(sol["x"], dtype=float).ravel()
                 status = str(st.get("return_status", "unknown"))
                 iters = int(st.get("iter_count", len(rec.history)))
+                if status == "Invalid_Option" or not 0 <= iters <= max(opts.max_iter, len(rec.history)):
+                    # IPOPT stopped before its first iteration and left iter_count uninitialised
+                    iters = len(rec.history)
                 success = status in _SUCCESS
                 message = f"IPOPT: {status} after {iters} iterations"
             except RuntimeError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ...errors import ModelError
 from ..base import ModelBuilder, Site, Term
 from . import register
 
@@ -41,6 +42,13 @@ class CoulombFriction(Term):
     description = "viscous + Coulomb friction b·Ω + F_c·sign(Ω)"
     equation = "M = b·Ω + F_c·tanh(Ω/ε)"
     options = {"b": 1e-3, "fc": 1e-3, "width": DEFAULT_WIDTH, "viscous": True, "upper": 10.0}
+
+    def __init__(self, **options) -> None:
+        super().__init__(**options)
+        # tanh(Ω/ε) with ε <= 0 is a division by zero or a friction that pushes: never a smoothing
+        if not float(self.config["width"]) > 0:
+            raise ModelError(f"term {self.family}.{self.kind}: option width (the sign() smoothing, in the rate's "
+                             f"unit) must be positive, got {self.config['width']!r}")
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         rate = b[site.signal("rate")]
