@@ -58,7 +58,7 @@ parameters:
   c1_cable: {vary: true}
   c2_cable: {vary: true}
   c3_cable: {vary: true}
-  k_t: {vary: true}
+  k_t_lin: {vary: true}
   K_c_m: {vary: true}
   T_p_m: {vary: true, lower: 0.02}
 

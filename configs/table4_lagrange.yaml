@@ -41,8 +41,8 @@ parameters:
   b_h: {vary: true}
   fc_h: {vary: true}
   k_cable: {vary: true}
-  k_t: {vary: true}
-  k_m: {vary: true}
+  k_t_lin: {vary: true}
+  k_m_lin: {vary: true}
   # the pivot offset (not in Rahideh Table 2): estimated from 5 cm; its mass m_h stays at the 0.02 kg default
   h: {value: 0.05, vary: true}
 

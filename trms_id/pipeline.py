@@ -46,7 +46,7 @@ def apply_parameter_config(params: ParameterSet, overrides: Mapping[str, Paramet
     for name, pc in overrides.items():
         path = f"parameters.{name}"
         if name not in out:
-            raise ConfigError(f"{path}: model {model_name} has no parameter {name!r} "
+            raise ConfigError(f"{path}: model {model_name} has no parameter {name!r}{_did_you_mean(name, out)} "
                               f"(parameters: {', '.join(out.names)})")
         cur = out[name]
         if pc.unit is not None:
@@ -71,6 +71,19 @@ def apply_parameter_config(params: ParameterSet, overrides: Mapping[str, Paramet
     if not out.free():
         raise ConfigError("parameters: no parameter is free (vary: true) — nothing to estimate")
     return out
+
+
+def _did_you_mean(name: str, params: ParameterSet) -> str:
+    """A suggestion for a parameter name the model lacks: a longer name it starts (a gain renamed with its unit,
+    e.g. ``k_t`` → ``k_t_lin``) or a close spelling, with unit and meaning."""
+    import difflib
+
+    candidates = [n for n in params.names if n.startswith(name + "_")] or difflib.get_close_matches(
+        name, params.names, n=2, cutoff=0.75)
+    if not candidates:
+        return ""
+    return "; did you mean " + " or ".join(f"{n} ({params[n].unit}, {params[n].description})"
+                                           for n in candidates[:2]) + "?"
 
 
 def per_experiment_names(params: ParameterSet, overrides: Mapping[str, ParameterConfig]) -> tuple[str, ...]:

@@ -106,7 +106,7 @@ meta:
     omega_s_v: 0.05
     b_v: 0.01
     k_g: 0.2
-    k_t: 2.6e-05
+    k_t_lin: 2.6e-05
     fc_h: 0.001
     fs_h: 0.0025
     omega_s_h: 0.05
@@ -114,7 +114,7 @@ meta:
     c1_cable: 0.002
     c2_cable: 0.0005
     c3_cable: 0.002
-    k_m: 0.0002
+    k_m_lin: 0.0002
   x0:
     alpha_v: -0.6194261783681099
     omega_v: 0.0

@@ -449,7 +449,8 @@ class ModelBuilder:
                 term.apply(self, self.sites[site_name])
             finally:
                 self._extra_tag = None
-            self.term_labels[f"extra[{k}]@{site_name}"] = term.label
+            # an added term is not bound to a slot's family, so its label names the family: cable.cubic
+            self.term_labels[f"extra[{k}]@{site_name}"] = f"{term.family}.{term.label}"
 
     # --- assembly ------------------------------------------------------------------------
     def build(self, *, description: str = "", structure: dict | None = None) -> Model:

@@ -11,7 +11,7 @@ actuator_main/_tail    actuator      lag_polynomial   du/dt = (U − u)/T, ω = 
 thrust_main/_tail      thrust        polynomial       plain degree-5 polynomial in ω (eqs. 21, 23)
 friction_pitch/_yaw    friction      viscous          −k_v·Ω_v, −k_h·Ω_h (eqs. 8, 11); b = 1e-2 (default)
 cable                  cable         polynomial       degree 3 in α_h (§4.4)
-coupling_tail_pitch    coupling      linear           k_t·ω_t (§4.3)
+coupling_tail_pitch    coupling      linear           k_t_lin·ω_t (§4.3)
 coupling_main_yaw      coupling      filter           first-order filter of M_v2 = l_m·F_v (§4.3, Fig. 3)
 centrifugal            centrifugal   on               −½·H·Ω_h²·sin 2α_v
 gyroscopic             gyroscopic    off              not in Chalupa's model

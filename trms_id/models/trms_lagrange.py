@@ -21,8 +21,9 @@ with defaults h = 0 (then the mechanics coincide with ``trms.newton`` with ``cor
 ``geometry``: as for ``trms.newton``.
 
 Sites are those of ``trms.newton``. Slots and defaults are those of ``trms.newton`` except: no
-``centrifugal``/``coriolis_yaw``; the cross-couplings default to ``linear`` (τ = k_t·ω_t on pitch,
-k_m·ω_m·cos α_v on yaw, as printed in Rahideh eqs. 39, 41).
+``centrifugal``/``coriolis_yaw``; the cross-couplings default to ``linear`` (τ = k_t_lin·ω_t on pitch,
+k_m_lin·ω_m·cos α_v on yaw, N·m·s/rad: Rahideh's k_t, k_m of eqs. 39, 41, named apart from the
+momentum-form gains k_t, k_m of ``trms.newton``, N·m·s²/rad).
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ FORMS = ("dae", "ode")
 
 def lagrange_slots() -> dict[str, Slot]:
     slots = {k: v for k, v in newton_slots().items() if k not in ("centrifugal", "coriolis_yaw")}
-    slots["coupling_tail_pitch"] = Slot("coupling", "tail_pitch", "linear", "tail rotor → pitch coupling k_t·ω_t")
-    slots["coupling_main_yaw"] = Slot("coupling", "main_yaw", "linear", "main rotor → yaw coupling k_m·ω_m·cos α_v")
+    slots["coupling_tail_pitch"] = Slot("coupling", "tail_pitch", "linear", "tail rotor → pitch coupling k_t_lin·ω_t")
+    slots["coupling_main_yaw"] = Slot("coupling", "main_yaw", "linear", "main rotor → yaw coupling k_m_lin·ω_m·cos α_v")
     return slots
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import plot_fit
+from .plots import data_label, plot_fit
 from .run_folder import jsonable, write_json
 from .tables import MseTable, markdown_table
 
@@ -124,12 +124,13 @@ def write_fit_outputs(folder: Path, cfg, model, result, evaluation: dict, loaded
                                                           evaluation), encoding="utf-8")
     if cfg.report.plots:
         for split, recs in evaluation.items():
+            provenance = {ds.name: ds.meta for ds in loaded.datasets.get(split, [])}
             for name, rec in recs.items():
                 outs = rec["outputs"]
                 fig = plot_fit(rec["t"], {o: rec["y"][:, j] for j, o in enumerate(outs)},
                                {o: rec["y_sim"][:, j] for j, o in enumerate(outs)},
                                units={o: model.signal(o).unit for o in outs}, labels=labels,
-                               title=f"{model.name} — {split}: {name}")
+                               title=f"{model.name} — {split}: {name}", data=data_label(provenance.get(name)))
                 fig.savefig(folder / "figures" / f"{split}_{name}.png", dpi=90)
 
 

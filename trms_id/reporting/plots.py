@@ -1,4 +1,4 @@
-"""Headless figures: measured vs simulated outputs and residuals (matplotlib Figure objects, no pyplot)."""
+"""Headless figures: recorded vs simulated outputs and residuals (matplotlib Figure objects, no pyplot)."""
 
 from __future__ import annotations
 
@@ -8,12 +8,29 @@ import numpy as np
 from matplotlib.figure import Figure
 
 
+def data_label(meta: Mapping | None) -> str:
+    """How a figure names a dataset's recorded outputs, from its provenance (``Dataset.meta``).
+
+    ``"measured"`` only for recordings (the manifest loader sets ``kind: measured``); ``"synthetic data"``
+    for simulated data (``make_synthetic`` records its ``generator`` and the declared truth); ``"data"``
+    when the provenance says neither — a figure never calls simulated data measured.
+    """
+    meta = meta or {}
+    if meta.get("kind") == "measured":
+        return "measured"
+    if meta.get("kind") == "synthetic" or "generator" in meta or "true_parameters" in meta:
+        return "synthetic data"
+    return "data"
+
+
 def plot_fit(t: np.ndarray, measured: Mapping[str, np.ndarray], simulated: Mapping[str, np.ndarray],
              *, units: Mapping[str, str] | None = None, labels: Mapping[str, str] | None = None,
-             title: str = "") -> Figure:
-    """Measured vs free-run simulated output (top row) and the residual (bottom row), one column per output.
+             title: str = "", data: str = "data") -> Figure:
+    """Recorded vs free-run simulated output (top row) and the residual (bottom row), one column per output.
 
-    Building a ``Figure`` directly (not through pyplot) keeps plotting headless and free of global state.
+    ``data`` labels the recorded curve: :func:`data_label` of the dataset's provenance ("measured",
+    "synthetic data", "data"). Building a ``Figure`` directly (not through pyplot) keeps plotting
+    headless and free of global state.
     """
     names = [n for n in measured if n in simulated]
     units = units or {}
@@ -23,7 +40,7 @@ def plot_fit(t: np.ndarray, measured: Mapping[str, np.ndarray], simulated: Mappi
     for j, name in enumerate(names):
         ym, ys = np.asarray(measured[name]), np.asarray(simulated[name])
         ax = axes[0, j]
-        ax.plot(t, ym, color="0.3", lw=1.0, label="measured")
+        ax.plot(t, ym, color="0.3", lw=1.0, label=data)
         ax.plot(t, ys, color="C1", lw=1.2, label="simulated (free run)")
         ax.set_ylabel(f"{labels.get(name, name)} [{units.get(name, '-')}]")
         ax.legend(loc="best", fontsize="small")

@@ -6,7 +6,11 @@ Families and kinds
 ``speed`` (rotor speed ω), ``acceleration`` (dω/dt), optional ``projection`` (a signal c(α_v) that
 projects the rotor axis on the beam axis, e.g. cos α_v for main → yaw; absent means c = 1) with
 ``pitch_angle``/``pitch_rate`` to differentiate it, and ``moment`` (the rotor's propulsive moment, for
-``filter``). Parameter ``k`` is renamed per site (``k_t`` tail → pitch, ``k_m`` main → yaw).
+``filter``). Each kind's gain has its own name, because each has its own unit: the momentum gain ``k`` is
+renamed per site (``k_t`` tail → pitch, ``k_m`` main → yaw; N·m·s²/rad, an angular momentum per rotor
+speed), the linear gain is ``<k>_lin`` (``k_t_lin``, ``k_m_lin``; N·m·s/rad), the filter gain ``K_c``
+(dimensionless, on the moment) or ``K_c_speed`` (N·m·s/rad, on the rotor speed). Rahideh writes k_t,
+k_m for both the momentum (eqs. 8, 12) and the linear form (eqs. 39, 41) with the Table 2 values.
 
 * ``momentum`` — rotor reaction torque τ = k·d(c·ω)/dt = k·(c·dω/dt + ω·(∂c/∂α_v)·Ω_v). This is the
   seed's angular-momentum form Ω = S + k·c·ω/J (Rahideh eqs. 8, 12; Chalupa eqs. 15, 17) written for
@@ -52,11 +56,12 @@ def _projection(b: ModelBuilder, site: Site) -> tuple[ca.SX, ca.SX]:
     return c, ca.jacobian(c, angle) * rate
 
 
-def _gain(b: ModelBuilder, site: Site, unit: str, what: str) -> ca.SX:
-    name = site.param_name("k")
-    value, source = SEED_K.get(name, _GENERIC_K)
-    return b.parameter(name, value, -1e-2, 1e-2, unit=unit, description=f"{what} ({site.name})", source=source,
-                       scale=value)
+def _gain(b: ModelBuilder, site: Site, unit: str, what: str, suffix: str = "") -> ca.SX:
+    """The coupling gain: ``k_t``/``k_m`` (the site's name for ``k``), plus ``suffix`` for kinds of another unit."""
+    seed = site.param_name("k")
+    value, source = SEED_K.get(seed, _GENERIC_K)
+    return b.parameter(seed + suffix, value, -1e-2, 1e-2, unit=unit, description=f"{what} ({site.name})",
+                       source=source, scale=value)
 
 
 @register
@@ -78,11 +83,11 @@ class MomentumCoupling(Term):
 class LinearCoupling(Term):
     family, kind = "coupling", "linear"
     description = "cross-coupling torque linear in the rotor speed"
-    equation = "τ = k·c(α_v)·ω   (Rahideh eqs. 39, 41; Chalupa §4.3)"
+    equation = "τ = k_lin·c(α_v)·ω   (Rahideh eqs. 39, 41; Chalupa §4.3)"
     options = {}
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
-        k = _gain(b, site, "N·m·s/rad", "linear rotor-speed coupling gain")
+        k = _gain(b, site, "N·m·s/rad", "linear rotor-speed coupling gain", suffix="_lin")
         c, _ = _projection(b, site)
         b.add(site.channel, k * c * b[site.signal("speed")], f"coupling.linear@{site.name}")
 
@@ -112,7 +117,7 @@ class FilterCoupling(Term):
         else:
             c, _ = _projection(b, site)
             signal_in = c * b[site.signal("speed")]
-            kc = b.parameter(site.param_name("K_c"), 2e-4, -1e-2, 1e-2, unit="N·m·s/rad",
+            kc = b.parameter(site.param_name("K_c") + "_speed", 2e-4, -1e-2, 1e-2, unit="N·m·s/rad",
                              description=f"coupling gain on the rotor momentum ({site.name})",
                              source="default: Rahideh Table 2 k_m magnitude", scale=2e-4)
         tp = b.parameter(site.param_name("T_p"), 1.0, 1e-3, 100.0, unit="s",
