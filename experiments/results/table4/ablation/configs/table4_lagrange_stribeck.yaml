@@ -66,9 +66,9 @@ parameters:
     vary: true
   k_cable:
     vary: true
-  k_t:
+  k_t_lin:
     vary: true
-  k_m:
+  k_m_lin:
     vary: true
   h:
     value: 0.05

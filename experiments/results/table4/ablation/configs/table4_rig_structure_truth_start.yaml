@@ -72,9 +72,9 @@ parameters:
   fc_h:
     vary: true
     value: 0.001
-  k_t:
+  k_t_lin:
     vary: true
-  k_m:
+  k_m_lin:
     vary: true
   h:
     value: 0.1
