@@ -153,8 +153,39 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
     names = [t["name"] for t in res["targets"]]
     assert any("speed-up" in n for n in names) and any("exponent" in n for n in names)
     for t in res["targets"]:
-        assert t["pass"] in (True, False) and t["measured"] is not None, t
+        assert t["measured"] is not None, t
+        assert t["pass"] is _expected_verdict(t), t  # the verdict follows from the measured value and target
+    # the accuracy targets do not depend on the machine's speed: trms-id is as accurate as each peer
+    accuracy = [t for t in res["targets"] if "accuracy" in t["name"]]
+    assert len(accuracy) == 2 and all(t["pass"] for t in accuracy), accuracy
     assert "| trms-id |" in md and "## Targets" in md
+
+
+def _expected_verdict(t: dict) -> bool:
+    """A benchmark target's verdict recomputed from its measured value and run.TARGETS (independent of run.py)."""
+    name, v, tg = t["name"], t["measured"], run.TARGETS
+    if "speed-up over" in name:
+        return v >= (tg["speedup_scipy_1x30"] if "SciPy" in name else tg["speedup_peer_1x30"])
+    if "accuracy" in name:
+        return v["trms_id"] <= tg["accuracy_slack"] * v["peer"]
+    rules = {"total time": lambda: v < tg["time_60k"], "peak memory": lambda: v < tg["memory_60k_mb"],
+             "cost exponent": lambda: v <= tg["sweep_exponent"], "build fraction": lambda: v < tg["build_fraction"],
+             "gyro vs TRMS": lambda: v <= tg["gyro_vs_trms"]}
+    for key, rule in rules.items():
+        if key in name:
+            return bool(rule())
+    raise AssertionError(f"target without a known rule: {name!r}")
+
+
+def test_target_verdict_check_can_fail():
+    """The check above catches a wrong verdict (the mutation a `pass in (True, False)` assertion let through)."""
+    ok = {"name": "1×30 s: speed-up over SciPy baseline", "target": "≥ 50×", "measured": 80.0, "pass": True}
+    assert ok["pass"] is _expected_verdict(ok)
+    for wrong in ({**ok, "pass": False}, {**ok, "measured": 20.0},
+                  {"name": "sweep: cost exponent (total fit time vs N)", "measured": 1.5, "pass": True},
+                  {"name": "1×30 s: accuracy vs SciPy baseline", "measured": {"trms_id": 0.3, "peer": 0.1},
+                   "pass": True}):
+        assert wrong["pass"] is not _expected_verdict(wrong), wrong
 
 
 def test_power_law_fit_and_skip_prediction():

@@ -46,6 +46,16 @@ def test_minimal_config_resolves_paths_from_config_folder(tmp_path, monkeypatch)
          r"data.train\[0\].columns.u.unit: unknown unit 'furlong'"),
         ({"model": {"name": "trms.newton", "file": "x.py"}}, r"model: give exactly one of"),
         ({"report": {"plot": True}}, r"report.plot: unknown key"),
+        # issue 15: limits of the solver and of file names, fields given twice
+        ({"estimation": {"max_iter": 2 ** 31}}, r"estimation.max_iter: must be <= 2147483647"),
+        ({"estimation": {"shooting_interval": 2 ** 40}}, r"estimation.shooting_interval: must be <= 2147483647"),
+        ({"estimation": {"noise_sigma": {"q": 1e200}}}, r"estimation.noise_sigma.q: 1e\+200 is too large"),
+        ({"name": "../../x"}, r"name: '../../x' is used as a file or folder name"),
+        ({"name": "a b"}, r"name: 'a b' .* e.g. 'a_b'"),
+        ({"description": ["x"]}, r"description: expected text"),
+        ({"data": {"train": [{"file": "d.csv", "name": "x/y"}]}}, r"data.train\[0\].name: 'x/y'"),
+        ({"data": {"train": ["d.csv"], "outputs": ["q", "q"]}}, r"data.outputs\[1\]: 'q' is listed twice"),
+        ({"data": {"train": ["d.csv"], "columns": {"q": {"scale": 0}}}}, r"data.columns.q.scale: 0 would"),
     ],
 )
 def test_config_errors_name_the_path(tmp_path, patch, message):
@@ -76,3 +86,16 @@ def test_yaml_exponent_without_sign_is_a_number(tmp_path):
     assert cfg.estimation.init_nodes == "simulation"
     with pytest.raises(ConfigError, match="estimation.init_nodes"):
         load_config(_write(tmp_path, {**BASE, "estimation": {"init_nodes": "guess"}}))
+
+
+def test_duplicate_keys_and_alias_expansion_are_refused(tmp_path):
+    p = tmp_path / "fit.yaml"
+    (tmp_path / "d.csv").write_text("t,u,q\n0,0,0\n0.1,0,0\n")
+    p.write_text("model: trms.newton\ndata: {train: [d.csv]}\nestimation:\n  tol: 1e-6\n  tol: 1e-9\n")
+    with pytest.raises(ConfigError, match=r"estimation.tol: key given twice in one mapping \(lines 4 and 5\)"):
+        load_config(p)
+    p.write_text("model: trms.newton\ndata: {train: [d.csv]}\ndescription: &a [*a]\n")
+    with pytest.raises(ConfigError, match=r"description\[0\]: a YAML alias refers"):
+        load_config(p)
+    p.write_text("model: trms.newton\ndata: {train: [d.csv]}\nname: good_name-1.0\n")
+    assert load_config(p).name == "good_name-1.0"

@@ -261,6 +261,44 @@ def test_corrupt_dataset_is_reported_and_exit_code_is_partial(fleet, tmp_path, s
     assert "| unit_bad | FAILED | DataError" in (out / "report.md").read_text(encoding="utf-8")
 
 
+def test_only_corrupt_datasets_exit_2_and_every_fleet_leaves_a_final_status(fleet, tmp_path, scheduler_address,
+                                                                             capsys):
+    # issue 15 item 14: nothing but data errors is a data error (exit 2), not "the solver failed" (exit 1)
+    bad = []
+    for k in (2, 3):
+        p = tmp_path / f"unit_bad{k}.csv"
+        lines = fleet["paths"][k].read_text(encoding="utf-8").splitlines()
+        p.write_text("\n".join(lines[: len(lines) // 2]) + "\n", encoding="utf-8")
+        p.with_suffix(".yaml").write_bytes(fleet["paths"][k].with_suffix(".yaml").read_bytes())
+        bad.append(str(p))
+    out = tmp_path / "bad"
+    assert main(["fit-many", str(fleet["config"]), "--datasets", *bad, "--scheduler", scheduler_address,
+                 "--out", str(out), "--quiet"]) == 2
+    status = json.loads((out / "status.json").read_text(encoding="utf-8"))
+    assert status["status"] == "error" and "every task stopped on a configuration or data error" in status["message"]
+    assert _task_json(out, "unit_bad2.s0.b0")["error_kind"] == "input"
+    capsys.readouterr()
+    good = tmp_path / "good"
+    assert main(["fit-many", str(fleet["config"]), "--datasets", str(fleet["paths"][0]), "--scheduler",
+                 scheduler_address, "--out", str(good), "--quiet"]) == 0
+    assert json.loads((good / "status.json").read_text(encoding="utf-8"))["status"] == "converged"
+    partial = tmp_path / "partial"
+    assert main(["fit-many", str(fleet["config"]), "--datasets", str(fleet["paths"][0]), bad[0], "--scheduler",
+                 scheduler_address, "--out", str(partial), "--quiet"]) == 3
+    assert json.loads((partial / "status.json").read_text(encoding="utf-8"))["status"] == "partial"
+
+
+def test_fit_many_out_that_is_a_file_exits_2(fleet, tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x", encoding="utf-8")
+    for out in (afile, afile / "sub"):
+        assert main(["fit-many", str(fleet["config"]), "--datasets", str(fleet["paths"][0]),
+                     "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: --out: ") and "Traceback" not in err, err
+    assert afile.read_text(encoding="utf-8") == "x"
+
+
 def test_fit_many_on_a_separately_started_scheduler_and_worker(fleet, tmp_path, scheduler_address, capsys):
     out = tmp_path / "out"
     code = main(["fit-many", str(fleet["config"]), "--datasets", ",".join(str(p) for p in fleet["paths"][3:5]),

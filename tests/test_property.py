@@ -16,6 +16,7 @@ import contextlib
 import copy
 import io
 import itertools
+import math
 import re
 import shutil
 import tempfile
@@ -157,11 +158,14 @@ JUNK = st.recursive(SCALARS, lambda c: st.lists(c, max_size=3) | st.dictionaries
 
 _LEAF_JUNK = {
     "float": st.sampled_from([float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e300, 1e-300, 2.0 ** 70,
-                              "1.0", True, None]) | st.floats(),
-    "int": st.sampled_from([0, -1, 2, 3, 7, 1.5, "3", True, None, 2 ** 31]),
+                              1e200, -1e200, 1e155, "1.0", True, None]) | st.floats(),
+    # C-int limits and values beyond them (issue 15: IPOPT max_iter, interval lengths, huge records)
+    "int": st.sampled_from([0, -1, 2, 3, 7, 1.5, "3", True, None, 2 ** 31 - 1, 2 ** 31, 2 ** 32, 10 ** 20, 41, 500]),
+    # names that are paths (run folders, figures), solvers that may not be installed
     "str": st.sampled_from(["", "x", "nope", "inf", 5, None, True, "viscous", "stribeck", "polynomial", "table",
                             "cvodes", "idas", "collocation", "exact", "single_shooting", "estimate", "data",
-                            "deg", "m", "trms.vertical", "gyro.output"]),
+                            "deg", "m", "trms.vertical", "gyro.output", "a/b", "../x", "/abs/x", ".hidden",
+                            "ma57", "ma27", "spral"]),
     "bool": st.sampled_from(["yes", 1, 0, None, "true"]),
 }
 
@@ -305,7 +309,17 @@ def _fit_cli(path: Path, monkeypatch) -> tuple[int | str, str]:
             result.append(main(["fit", str(path), "--quiet", "--out", str(out_dir)]))
 
     outcome = _classify(call)
+    _assert_final_status(out_dir)
     return (result[0] if result else outcome), err.getvalue()
+
+
+def _assert_final_status(out_dir: Path) -> None:
+    """Whatever happened, a run folder that exists says how the run ended (issue 15 item 2)."""
+    status = out_dir / "status.json"
+    if out_dir.exists():
+        assert status.is_file(), f"{out_dir} has no status.json"
+        doc = yaml.safe_load(status.read_text(encoding="utf-8"))
+        assert doc["status"] in ("converged", "unreliable", "failed", "error", "interrupted"), doc
 
 
 @_CLI_SETTINGS
@@ -506,6 +520,128 @@ def test_trms_id_fit_on_damaged_datasets_exits_2_naming_the_file(damaged, monkey
     assert code == 2, (code, done, err)
     assert "Traceback" not in err, err
     assert "h.csv" in err or "h.yaml" in err or "dataset h" in err, (done, err)
+
+
+# --- 5b. mutations of the YAML text (what a dict cannot hold: duplicate keys, anchors, aliases) --------------
+@st.composite
+def mutated_yaml_texts(draw) -> tuple[str, list[str]]:
+    """The base config's YAML text after 1–3 text-level mutations (issue 15 items 7 and 10)."""
+    lines = yaml.safe_dump(BASE, sort_keys=False).splitlines()
+    done = []
+    for _ in range(draw(st.integers(1, 3))):
+        op = draw(st.sampled_from(["dup_line", "dup_block", "anchor_alias", "bomb", "recursive", "merge", "deep"]))
+        i = draw(st.integers(0, len(lines) - 1))
+        indent = len(lines[i]) - len(lines[i].lstrip())
+        if op == "dup_line":  # the same key twice in one mapping (or a repeated list item, which is fine)
+            lines.insert(i + 1, lines[i])
+        elif op == "dup_block":  # a top-level section given twice
+            top = [k for k, ln in enumerate(lines) if ln and not ln.startswith(" ")]
+            start = draw(st.sampled_from(top))
+            end = next((k for k in top if k > start), len(lines))
+            lines += lines[start:end]
+        elif op == "anchor_alias" and ":" in lines[i] and not lines[i].rstrip().endswith(":"):
+            key, _, value = lines[i].partition(":")
+            lines[i] = f"{key}: &v{i}{value}"
+            lines.append(f"description: *v{i}")
+        elif op == "bomb":
+            depth = draw(st.integers(3, 9))
+            bomb = ["x_bomb:", '  a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+            bomb += [f"  {chr(97 + k)}: &{chr(97 + k)} [" + ", ".join([f"*{chr(96 + k)}"] * 9) + "]"
+                     for k in range(1, depth)]
+            lines = bomb + lines
+        elif op == "recursive":
+            lines.append("description: &r [1, *r]")
+        elif op == "merge" and indent == 2 and lines[i].strip().endswith(":"):
+            lines.insert(i + 1, " " * (indent + 2) + "<<: {value: 0.5}")
+        elif op == "deep":
+            lines.append("description: " + "[" * draw(st.sampled_from([50, 2000])) + "]" * 1)
+        done.append(op)
+    return "\n".join(lines) + "\n", done
+
+
+@_SETTINGS
+@given(mutated_yaml_texts())
+def test_mutated_yaml_texts_raise_only_config_errors_quickly(mutant):
+    import time
+
+    text, done = mutant
+    with tempfile.TemporaryDirectory(dir=_workspace()) as d:
+        path = Path(d) / "fit.yaml"
+        (Path(d) / "data").symlink_to(_workspace() / "data")
+        path.write_text(text, encoding="utf-8")
+        t0 = time.perf_counter()
+        outcome = _classify(lambda: _load_everything(load_config(path)))
+        elapsed = time.perf_counter() - t0
+    event(outcome)
+    assert outcome in ("ok", "rejected"), (outcome, done)
+    assert elapsed < 20, (elapsed, done)  # an alias bomb is refused, not expanded
+
+
+# --- 5c. real (short) fits on mutated configs: the paths after the solve -------------------------------------
+_MODEL_PARAMS = None
+
+
+@st.composite
+def post_solve_configs(draw) -> tuple[dict, list[str]]:
+    """Valid-looking configs that reach the solver and the evaluation: widened bounds (values beyond the
+    model's own), fixed/free flips, figure on/off, data-source names, validation records (issue 15 items 1, 5)."""
+    global _MODEL_PARAMS
+    if _MODEL_PARAMS is None:
+        _MODEL_PARAMS = build_model("trms.horizontal", terms=BASE["model"]["terms"],
+                                    options=BASE["model"]["options"]).parameters
+    cfg = copy.deepcopy(BASE)
+    cfg["estimation"]["max_iter"] = draw(st.sampled_from([1, 3]))
+    cfg["report"]["plots"] = draw(st.booleans())
+    done = [f"plots={cfg['report']['plots']}"]
+    for _ in range(draw(st.integers(1, 3))):
+        p = _MODEL_PARAMS[draw(st.sampled_from([q.name for q in _MODEL_PARAMS if q.vary or q.name in ("B_tr", "J_tr")]))]
+        span = max(abs(p.value), p.typical) * draw(st.sampled_from([3.0, 30.0]))
+        lo = p.lower if not math.isfinite(p.lower) else p.lower - span * draw(st.sampled_from([0.0, 1.0]))
+        hi = p.upper if not math.isfinite(p.upper) else p.upper + span
+        value = draw(st.sampled_from([p.value, hi - 0.1 * span if math.isfinite(hi) else p.value + span,
+                                      lo + 0.1 * span if math.isfinite(lo) else p.value - span]))
+        cfg["parameters"][p.name] = {"value": value, "lower": lo if math.isfinite(lo) else "-inf",
+                                     "upper": hi if math.isfinite(hi) else "inf", "vary": draw(st.booleans())}
+        done.append(f"{p.name}={cfg['parameters'][p.name]}")
+    name = draw(st.sampled_from([None, "h.v1", "x-y_z", "a/b", "..", "h2"]))
+    if name is not None:
+        cfg["data"]["validation"][0]["name"] = name
+        done.append(f"validation name {name!r}")
+    return cfg, done
+
+
+def _real_fit(path: Path, out_dir: Path) -> tuple[int | str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    result: list = []
+
+    def call():
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            result.append(main(["fit", str(path), "--quiet", "--out", str(out_dir)]))
+
+    outcome = _classify(call)
+    _assert_final_status(out_dir)
+    return (result[0] if result else outcome), err.getvalue()
+
+
+@pytest.mark.slow  # real IPOPT solves (a few iterations each on 41 samples)
+@settings(_SETTINGS, max_examples=16)
+@given(post_solve_configs())
+def test_real_short_fits_on_mutated_configs_end_with_a_status_and_no_traceback(mutant):
+    cfg, done = mutant
+    root = _workspace()
+    with tempfile.TemporaryDirectory(dir=root) as d:
+        path = Path(d) / "fit.yaml"
+        (Path(d) / "data").symlink_to(root / "data")
+        path.write_text(yaml.safe_dump(cfg, allow_unicode=True))
+        out_dir = Path(d) / "run"
+        code, err = _real_fit(path, out_dir)
+        event(str(code))
+        assert code in (0, 1, 2), (code, done, err)
+        assert "Traceback" not in err, err
+        if code in (0, 1):  # a finished fit: its result and its evaluation of every split are written
+            res = yaml.safe_load((out_dir / "result.json").read_text())
+            assert set(res["evaluation"]) >= {"train", "validation"}, done
+            assert cfg["report"]["plots"] == any((out_dir / "figures").iterdir()), done
 
 
 # --- 6. regression tests of the leaks the properties found (all fixed) ----------------------------------------

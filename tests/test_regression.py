@@ -95,20 +95,56 @@ def test_perturbed_data_regresses_the_yaw_parameters(tmp_path):
     assert "k_cable" in failed and not (PITCH_ONLY & failed), report.table()
 
 
-def test_tolerance_rule_and_structural_problems():
-    doc = {"success": True, "model": "m", "mse": {"train": {"y": 1.0}},
-           "parameters": [{"name": "a", "value": 1.0, "stderr": 0.01, "free": True, "unit": "-"}]}
-    golden = golden_from_result("g", "c.yaml", doc, {"n_sigma": 3.0, "rel_floor": 0.0})
-    def moved(value, mse=1.0, success=True):
-        return {**doc, "success": success, "mse": {"train": {"y": mse}},
-                "parameters": [{**doc["parameters"][0], "value": value}]}
-    assert compare_to_golden(golden, moved(1.029)).passed
-    assert compare_to_golden(golden, moved(1.031)).failed_parameters == ("a",)
-    assert not compare_to_golden(golden, moved(1.0, mse=1.06)).passed
-    assert compare_to_golden(golden, moved(1.0, mse=1.04)).passed
-    assert not compare_to_golden(golden, moved(1.0, success=False)).passed
-    missing = compare_to_golden(golden, {**doc, "parameters": []})
+HERE = None  # compare_to_golden's default: this platform
+
+
+def _doc(value: float = 1.0, mse: float = 1.0, success: bool = True) -> dict:
+    return {"success": success, "model": "m", "mse": {"train": {"y": mse}},
+            "parameters": [{"name": "a", "value": value, "stderr": 0.01, "free": True, "unit": "-"}]}
+
+
+def test_same_platform_tolerance_catches_a_half_sigma_shift():
+    """A deterministic refit repeats the golden fit to the last digits: 0.5σ (and 0.01σ) is a regression."""
+    golden = golden_from_result("g", "c.yaml", _doc())
+    assert golden["format"] == "trms-id-golden-2" and set(golden["platform"]) >= {"system", "machine", "casadi"}
+    assert compare_to_golden(golden, _doc()).passed  # 0.00σ
+    assert compare_to_golden(golden, _doc(1.0 + 1e-7)).passed  # the last digits of a converged solve
+    for shift in (0.5, 0.01):  # σ = 0.01
+        report = compare_to_golden(golden, _doc(1.0 + shift * 0.01))
+        assert report.failed_parameters == ("a",), report.table()
+        assert "same-platform tolerance" in report.table() and "REGRESSED" in report.table()
+    assert not compare_to_golden(golden, _doc(mse=1.0 + 1e-4)).passed  # an MSE 0.01 % larger
+    # the old rule (4σ + 1e-4·|value|) let a 3σ bug pass; it no longer does, on either platform basis
+    three_sigma = _doc(1.03)
+    assert not compare_to_golden(golden, three_sigma).passed
+    assert not compare_to_golden(golden, three_sigma, platform={"system": "elsewhere"}).passed
+
+
+def test_cross_platform_tolerance_is_looser_and_says_why():
+    golden = golden_from_result("g", "c.yaml", _doc())
+    other = {**golden["platform"], "casadi": "0.0.0"}
+    ok = compare_to_golden(golden, _doc(1.0 + 0.2 * 0.01), platform=other)
+    assert ok.passed and "cross-platform tolerance (casadi" in ok.table()
+    assert compare_to_golden(golden, _doc(1.0 + 0.3 * 0.01), platform=other).failed_parameters == ("a",)
+    assert not compare_to_golden(golden, _doc(1.0 + 0.2 * 0.01)).passed  # same platform: 0.2σ is too much
+    assert compare_to_golden(golden, _doc(mse=1.01), platform=other).passed
+    assert not compare_to_golden(golden, _doc(mse=1.03), platform=other).passed
+    # a golden file without a platform (or in the old format) is compared with the cross-platform tolerance
+    legacy = {**golden, "format": "trms-id-golden-1", "tolerance": {"n_sigma": 4.0, "rel_floor": 1e-4}}
+    legacy.pop("platform")
+    report = compare_to_golden(legacy, _doc(1.0 + 3 * 0.01))
+    assert not report.passed and "records no platform" in report.basis  # its stored 4σ is not honoured
+
+
+def test_tolerance_overrides_and_structural_problems():
+    golden = golden_from_result("g", "c.yaml", _doc(), {"same_platform": {"n_sigma": 3.0, "rel": 0.0}})
+    assert compare_to_golden(golden, _doc(1.029)).passed
+    assert compare_to_golden(golden, _doc(1.031)).failed_parameters == ("a",)
+    assert golden_from_result("g", "c.yaml", _doc(), {"n_sigma": 4.0})["tolerance"]["same_platform"]["n_sigma"] == 1e-3
+    assert not compare_to_golden(golden, _doc(success=False)).passed
+    missing = compare_to_golden(golden, {**_doc(), "parameters": []})
     assert any("missing" in p for p in missing.problems)
+    assert compare_to_golden(golden, _doc()).to_dict()["passed"] is True
 
 
 def test_update_shows_a_diff_and_missing_golden_is_an_error(tmp_path, capsys):
