@@ -55,7 +55,6 @@ def test_minimal_config_resolves_paths_from_config_folder(tmp_path, monkeypatch)
         ({"description": ["x"]}, r"description: expected text"),
         ({"data": {"train": [{"file": "d.csv", "name": "x/y"}]}}, r"data.train\[0\].name: 'x/y'"),
         ({"data": {"train": ["d.csv"], "outputs": ["q", "q"]}}, r"data.outputs\[1\]: 'q' is listed twice"),
-        ({"data": {"train": ["d.csv"], "columns": {"q": {"scale": 0}}}}, r"data.columns.q.scale: 0 would"),
     ],
 )
 def test_config_errors_name_the_path(tmp_path, patch, message):

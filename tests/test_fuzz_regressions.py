@@ -239,18 +239,25 @@ def test_out_that_is_a_file_or_unwritable_exits_2(ws, tmp_path, capsys, monkeypa
     (_set("model/terms", {"friction_yaw": {"kind": "coulomb", "width": 0}}),
      "model.terms.friction_yaw: term friction.coulomb: option width"),
     (_set("model/terms", {"friction_yaw": {"kind": "stribeck", "width": -1.0}}), "must be positive, got -1.0"),
-    (_set("data/columns", {"alpha_h": {"scale": 0}}), "data.columns.alpha_h.scale: 0 would turn the column into zeros"),
-    (_set("data/train/0", {"file": "data/h.csv", "columns": {"u_h": {"scale": 0.0}}}),
-     "data.train[0].columns.u_h.scale: 0"),
+    (_set("data/columns", {"alpha_h": {"scale": 0}}), "data.columns.alpha_h.scale: 0 turns the measured output "
+                                                      "'alpha_h' into zeros"),
+    (_set("data/validation/0", {"file": "data/h2.csv", "columns": {"alpha_h": {"scale": 0.0}}}),
+     "data.validation[0].columns.alpha_h.scale: 0"),
     (_set("description", ["a", "list"]), "description: expected text, got list"),
     (_set("description", {"a": 1}), "description: expected text, got dict"),
 ], ids=["interval-1e20", "resample-1e300", "sigma-1e200", "max-iter-2^31", "max-iter-2^32", "interval-=-record",
-        "interval->-record", "width-0", "width-negative", "scale-0-defaults", "scale-0-source", "description-list",
+        "interval->-record", "width-0", "width-negative", "output-scale-0-defaults", "output-scale-0-source", "description-list",
         "description-mapping"])
 def test_values_the_solver_cannot_take_exit_2_naming_the_field(ws, tmp_path, capsys, change, message):
     code, err, out = _fit(ws, tmp_path, capsys, change)
     assert code == 2 and message in err, err
     assert not out.exists()  # refused before the run folder is made
+
+
+def test_an_input_scaled_by_zero_is_a_zero_input(ws, tmp_path, capsys):
+    # configs/mpu6050.yaml states the zero true rate about the axes that do not turn this way
+    code, err, _ = _fit(ws, tmp_path, capsys, _set("data/columns", {"u_h": {"scale": 0.0}}))
+    assert code in (0, 1), err
 
 
 def test_shooting_interval_as_long_as_the_record_is_fine_for_single_shooting(ws, tmp_path, capsys):

@@ -439,13 +439,10 @@ def _parse_columns(v: Any, path: str) -> dict[str, ColumnMap]:
         unit = _str(s["unit"], f"{p}.unit") if "unit" in s else None
         if unit is not None:
             to_si(unit, f"{p}.unit")
-        scale = _number(s.get("scale", 1.0), f"{p}.scale")
-        if scale == 0.0:
-            raise ConfigError(f"{p}.scale: 0 would turn the column into zeros (use a negative scale to flip a sign)")
         out[sig] = ColumnMap(
             column=_str(s.get("column", sig), f"{p}.column"),
             unit=unit,
-            scale=scale,
+            scale=_number(s.get("scale", 1.0), f"{p}.scale"),
             offset=_number(s.get("offset", 0.0), f"{p}.offset"),
             derivative=parse_derivative(s.get("derivative"), f"{p}.derivative"),
         )

@@ -100,11 +100,14 @@ def per_experiment_names(params: ParameterSet, overrides: Mapping[str, Parameter
 
 # --- data ----------------------------------------------------------------------------------
 
-def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str) -> Dataset:
+def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str,
+                outputs: Sequence[str] = ()) -> Dataset:
     """Read one configured dataset and map its columns to model signals in SI units.
 
     ``needed`` maps each model signal to the model's unit for it; a column whose recorded unit
-    converts to a different SI unit (metres where the model wants radians) is a DataError.
+    converts to a different SI unit (metres where the model wants radians) is a DataError. A measured
+    output (``outputs``) scaled by 0 is a ConfigError: the fit would fit zeros (an input scaled by 0 is
+    how a config states a zero input, e.g. the rate about an axis that does not turn).
     """
     if src.path is not None:
         raw = read_dataset(src.path)
@@ -124,6 +127,10 @@ def load_source(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapp
     units: dict[str, str] = {}
     for name in needed:
         cm = mapping.get(name, ColumnMap(column=name))
+        if cm.scale == 0.0 and name in outputs:
+            key = f"{where}.columns.{name}.scale" if name in src.columns else f"data.columns.{name}.scale"
+            raise ConfigError(f"{key}: 0 turns the measured output {name!r} into zeros; the fit would fit "
+                              "them (use a negative scale to flip a sign)")
         if cm.column not in raw.signals:
             raise DataError(f"{where}: dataset {raw.name} has no column {cm.column!r} for signal {name!r} "
                             f"(columns: {', '.join(raw.names)})")
@@ -249,7 +256,7 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
         loaded.experiments[split] = []
         for i, src in enumerate(sources):
             where = f"data.{split}[{i}]"
-            ds = load_source(src, cfg.data.columns, needed, where)
+            ds = load_source(src, cfg.data.columns, needed, where, outputs)
             x0, free = initial_state_spec(cfg, model, ds, src, outputs, where)
             exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
                              outputs=outputs, x0=x0, x0_free=free)
