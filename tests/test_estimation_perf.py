@@ -1,8 +1,9 @@
-"""Performance check of the estimator on a 60 000-sample, 2-DOF, six-state record (slow; times printed)."""
+"""The estimator on a 60 000-sample, 2-DOF, six-state record (slow): convergence and recovery, no timing.
+
+Its speed target is a benchmark figure (benchmarks/run.py), not a unit-test assertion.
+"""
 
 from __future__ import annotations
-
-import time
 
 import casadi as ca
 import numpy as np
@@ -64,7 +65,10 @@ class TwoDofRig(System):
 
 
 @pytest.mark.slow
-def test_60000_sample_two_dof_fit_is_fast_and_recovers_the_truth():
+def test_60000_sample_two_dof_fit_recovers_the_truth():
+    # Was "..._is_fast_..." and only printed its times: the speed target (60 s) belongs to the benchmark
+    # (benchmarks/run.py, target "1×60 s at 1 kHz: total time", a ratio-free figure on a quiet machine);
+    # here what the fit must get right whatever the machine: convergence, recovery and honest intervals.
     model = build_model(TwoDofRig())
     n, dt = 60_000, 1e-3
     t = np.arange(n) * dt
@@ -75,15 +79,19 @@ def test_60000_sample_two_dof_fit_is_fast_and_recovers_the_truth():
     exp = Experiment("run", t, u, y, ("alpha_v", "alpha_h"), x0={"alpha_v": -0.3})
     guess = {p.name: 1.2 * p.value for p in model.parameters.free()}
     prob = EstimationProblem(model, exp, model.parameters.with_values(guess), EstimationOptions())
-    t0 = time.perf_counter()
     res = prob.solve()
-    total = time.perf_counter() - t0
-    print(f"\n60k-sample 2-DOF fit: build {res.wall_time_build:.2f} s, solve {res.wall_time_solve:.2f} s "
-          f"({res.iterations} iterations), analysis {res.wall_time_analysis:.2f} s, total {total:.2f} s; "
-          f"{res.message}")
     assert res.success, res.message
+    # from a 20 % start the Gauss-Newton iterations converge in a few dozen iterations, not the 200 allowed
+    assert 0 < res.iterations <= 60, res.message
+    # the noise level is recovered (σ = 1 mrad on both outputs): the residuals are white noise, nothing else
+    rms = np.sqrt(np.mean([ex.mse[o] for ex in res.experiments for o in ex.mse]))
+    assert rms == pytest.approx(1e-3, rel=0.05)
     # 13 correlated estimates: use a 99.99 % interval (|z| < 3.9) so the check fails only for a
-    # wrong optimum or a miscalibrated covariance, not for one unlucky 2.6-sigma parameter.
+    # wrong optimum or a miscalibrated covariance, not for one unlucky 2.6-sigma parameter ...
     iv = res.interval(0.9999)
     for p in model.parameters.free():
         assert iv[p.name][0] < p.value < iv[p.name][1], p.name
+    # ... and the intervals are narrow (60 000 samples determine every free parameter to better than 5 %),
+    # so the containment above is not bought with an inflated covariance
+    for e in res.estimates:
+        assert e.stderr is not None and 0 < e.stderr < 0.05 * abs(e.value) + 1e-9, (e.name, e.value, e.stderr)

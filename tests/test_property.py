@@ -559,7 +559,7 @@ def mutated_yaml_texts(draw) -> tuple[str, list[str]]:
     return "\n".join(lines) + "\n", done
 
 
-@_SETTINGS
+@settings(_SETTINGS, max_examples=80)
 @given(mutated_yaml_texts())
 def test_mutated_yaml_texts_raise_only_config_errors_quickly(mutant):
     import time
@@ -570,7 +570,11 @@ def test_mutated_yaml_texts_raise_only_config_errors_quickly(mutant):
         (Path(d) / "data").symlink_to(_workspace() / "data")
         path.write_text(text, encoding="utf-8")
         t0 = time.perf_counter()
-        outcome = _classify(lambda: _load_everything(load_config(path)))
+        # reading and validating is where duplicate keys and aliases act; hashing the raw config is what
+        # fit-many does with it next (an unexpanded alias bomb hung there)
+        from trms_id.fleet import _hash
+
+        outcome = _classify(lambda: _hash(load_config(path).raw))
         elapsed = time.perf_counter() - t0
     event(outcome)
     assert outcome in ("ok", "rejected"), (outcome, done)
