@@ -386,6 +386,17 @@ def test_alias_bomb_is_refused_quickly_in_fit_and_fit_many(ws, tmp_path, capsys)
     assert load_config(path).parameters["k_cable"].value == 0.001
 
 
+def test_deeply_nested_flow_collections_are_refused_before_parsing(ws):
+    # found by the YAML-text property test: PyYAML scans 2000 nested [ in ~30 s before failing
+    path = ws / "deep.yaml"
+    path.write_text(yaml.safe_dump(BASE) .replace("description: issue-15 regression base\n", "") +
+                    "description: " + "[" * 2000 + "]" * 2000 + "\n")
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match="nested 2000 levels deep"):
+        load_config(path)
+    assert time.perf_counter() - t0 < 5
+
+
 def test_recursive_alias_is_refused(ws):
     path = ws / "recursive.yaml"
     path.write_text(yaml.safe_dump({k: v for k, v in BASE.items() if k != "description"}) +

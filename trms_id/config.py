@@ -259,6 +259,9 @@ def read_yaml(path: str | Path) -> Any:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text: {exc}") from None
+    depth = _flow_depth(text)
+    if depth > MAX_FLOW_DEPTH:
+        raise ConfigError(f"{path}: [ ] / {{ }} nested {depth} levels deep (at most {MAX_FLOW_DEPTH}); not a config")
     try:
         loader = yaml.SafeLoader(text)  # the reader already refuses control characters here
     except yaml.YAMLError as exc:
@@ -275,6 +278,48 @@ def read_yaml(path: str | Path) -> Any:
         raise ConfigError(f"{path}: nested too deeply to be a config") from None
     finally:
         loader.dispose()
+
+
+MAX_FLOW_DEPTH = 64
+"""Deepest nesting of flow collections (``[...]``, ``{...}``) read: PyYAML's scanner takes time quadratic in
+it (seconds at 1000 levels) before its composer gives up; real configs nest a few levels."""
+
+
+def _flow_depth(text: str) -> int:
+    """Deepest ``[``/``{`` nesting outside quoted scalars and comments (a cheap pass before YAML parsing).
+
+    A quote opens only where a token may start; a quote missed inside a plain scalar can only hide
+    brackets (count too few), never add some.
+    """
+    depth = deepest = 0
+    quote = ""
+    prev = "\n"
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if quote:
+            if c == quote:
+                if quote == "'" and i + 1 < n and text[i + 1] == "'":
+                    i += 1  # '' inside a single-quoted scalar
+                else:
+                    quote = ""
+            elif c == "\\" and quote == '"':
+                i += 1
+        elif c in "'\"" and prev in " \t\n[{,:-?":
+            quote = c
+        elif c == "#" and prev in " \t\n":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            prev = "\n"
+            continue
+        elif c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        prev = c
+        i += 1
+    return deepest
 
 
 def _yaml_key(node: yaml.Node) -> str:
