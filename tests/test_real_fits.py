@@ -63,11 +63,13 @@ def test_heli2dof_quick_fit_predicts_the_held_out_runs(tmp_path):
     assert out.success, out.result.message
     val = split_mse(out.evaluation, "validation")
     # Full run (4 training runs, 40/50 s windows): held-out pitch MSE 0.0010 rad², yaw 9.9 rad² (the yaw of the
-    # pitch-motor run drifts by ~8 rad after its stick-slip phase at 20-35 s). This quick run: pitch ≈ 0.0018,
-    # yaw ≈ 2.6 (shorter windows end before most of the drift). Thresholds: 4x the full-run pitch MSE, and
-    # 2.3x the quick yaw MSE (the yaw of a 30 s pitch run with a 6 V yaw pulse cannot drift much further).
+    # pitch-motor run drifts by ~8 rad after its stick-slip phase at 20-35 s). This quick run (the fit is
+    # deterministic): pitch 0.00178, yaw 2.632 (shorter windows end before most of the drift). Thresholds:
+    # 4x the full-run pitch MSE, and the quick yaw MSE + 14 % (3.0 rad²; a drift after stick-slip amplifies
+    # last-digit differences between platforms). Fixing the yaw Coulomb friction at twice its fitted value
+    # gives a held-out yaw MSE above it (see the issue-15 commit), which the old 6.0 rad² let pass.
     assert val["alpha_v"] < 0.004
-    assert val["alpha_h"] < 6.0
+    assert val["alpha_h"] < 3.0
     # the centrifugal lift: the beam leaves its stop in the held-out yaw-motor run and the model follows it
     # (without the centrifugal term the held-out pitch MSE of that run is 0.027 rad², with it 0.0003)
     rec = out.evaluation["validation"]["heli2dof_yaw_may19_2"]
@@ -156,8 +158,9 @@ def test_mpu6050_quick_fit_scale_factor_within_the_run_to_run_spread(tmp_path):
     # bandwidth: full run tau_z = 5.3 ms (plus the half-sample hold of the reference rate)
     assert 0.002 < _value(out, "tau_z") < 0.012
     # held-out fast run, z channel: full-run MSE 3.18 (rad/s)², dominated by the stepper's shaft ripple that the
-    # encoder and the gyro see differently; threshold 4.0
-    assert split_mse(out.evaluation, "validation")["rate_meas_z"] < 4.0
+    # encoder and the gyro see differently (a floor no model of the gyro removes); this quick fit: 3.228.
+    # Threshold 3.4 = the quick MSE + 5 %: 4.0 let a 24 % worse prediction pass.
+    assert split_mse(out.evaluation, "validation")["rate_meas_z"] < 3.4
 
 
 # --- a corrupted recording ends a fit with exit code 2 -------------------------------------------------------

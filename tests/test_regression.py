@@ -73,9 +73,11 @@ def test_perturbed_model_term_regresses_exactly_the_pitch_parameters(tmp_path):
     cfg = _quickstart(tmp_path)
     cfg["parameters"]["fc_v"] = {"value": 0.003, "vary": False}
     report = compare_to_golden(golden, _refit(tmp_path, cfg, "fc_v"))
-    failed = set(report.failed_parameters)
-    assert not report.passed
-    assert PITCH_ONLY <= failed and not (YAW_ONLY & failed), report.table()
+    assert not report.passed and PITCH_ONLY <= set(report.failed_parameters), report.table()
+    # where the change shows: the pitch parameters move by many standard errors, the yaw-only ones by less than
+    # one (with the tight same-platform tolerance every parameter "regresses"; the size of the move localises it)
+    moved = {c.name: c.moved_sigma for c in report.parameters}
+    assert all(moved[p] > 4 for p in PITCH_ONLY) and all(moved[p] < 1 for p in YAW_ONLY), report.table()
     assert "REGRESSED" in report.table() and "σ" in report.table()
 
 
@@ -91,8 +93,9 @@ def test_perturbed_data_regresses_the_yaw_parameters(tmp_path):
             new.append(str(write_dataset(ds.with_signals({"alpha_h": 1.06 * ds["alpha_h"]}), tmp_path / "data")))
         cfg["data"][split] = new
     report = compare_to_golden(golden, _refit(tmp_path, cfg, "gain"))
-    failed = set(report.failed_parameters)
-    assert "k_cable" in failed and not (PITCH_ONLY & failed), report.table()
+    moved = {c.name: c.moved_sigma for c in report.parameters}
+    assert not report.passed and moved["k_cable"] > 4, report.table()
+    assert all(moved[p] < 1 for p in PITCH_ONLY), report.table()
 
 
 HERE = None  # compare_to_golden's default: this platform
