@@ -288,6 +288,28 @@ def test_only_corrupt_datasets_exit_2_and_every_fleet_leaves_a_final_status(flee
     assert json.loads((partial / "status.json").read_text(encoding="utf-8"))["status"] == "partial"
 
 
+@pytest.mark.slow  # a local cluster in a fresh interpreter
+def test_sigterm_stops_fit_many_with_status_interrupted_and_keeps_finished_tasks(fleet, tmp_path):
+    import signal
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "trms_id.cli", "fit-many", str(fleet["config"]), "--datasets",
+                             *map(str, fleet["paths"]), "--multistart", "6", "--workers", "1", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "tasks").is_dir() and any((out / "tasks").glob("*/task.json")):
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 143, err[-2000:]
+    status = json.loads((out / "status.json").read_text(encoding="utf-8"))
+    assert status["status"] == "interrupted" and "SIGTERM" in status["message"]
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["counts"]["converged"] >= 1 and summary["counts"]["pending"] >= 1  # finished work kept
+
+
 def test_fit_many_out_that_is_a_file_exits_2(fleet, tmp_path, capsys):
     afile = tmp_path / "afile"
     afile.write_text("x", encoding="utf-8")
