@@ -81,8 +81,8 @@ def test_60000_sample_two_dof_fit_recovers_the_truth():
     prob = EstimationProblem(model, exp, model.parameters.with_values(guess), EstimationOptions())
     res = prob.solve()
     assert res.success, res.message
-    # from a 20 % start the Gauss-Newton iterations converge in a few dozen iterations, not the 200 allowed
-    assert 0 < res.iterations <= 60, res.message
+    # from a 20 % start Gauss-Newton converges in a few iterations (measured: 9), not the 200 allowed
+    assert 0 < res.iterations <= 30, res.message
     # the noise level is recovered (σ = 1 mrad on both outputs): the residuals are white noise, nothing else
     rms = np.sqrt(np.mean([ex.mse[o] for ex in res.experiments for o in ex.mse]))
     assert rms == pytest.approx(1e-3, rel=0.05)
@@ -91,7 +91,8 @@ def test_60000_sample_two_dof_fit_recovers_the_truth():
     iv = res.interval(0.9999)
     for p in model.parameters.free():
         assert iv[p.name][0] < p.value < iv[p.name][1], p.name
-    # ... and the intervals are narrow (60 000 samples determine every free parameter to better than 5 %),
-    # so the containment above is not bought with an inflated covariance
+    # ... and the intervals are narrow (60 000 samples determine every free parameter to better than 1 %;
+    # measured: 0.12 % at most), so the containment above is not bought with an inflated covariance.
+    # (A 2 % gain error on alpha_h leaves 1 of the 13 truths inside and the residual rms 14 % high.)
     for e in res.estimates:
-        assert e.stderr is not None and 0 < e.stderr < 0.05 * abs(e.value) + 1e-9, (e.name, e.value, e.stderr)
+        assert e.stderr is not None and 0 < e.stderr < 0.01 * abs(e.value) + 1e-12, (e.name, e.value, e.stderr)

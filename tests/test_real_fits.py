@@ -66,8 +66,8 @@ def test_heli2dof_quick_fit_predicts_the_held_out_runs(tmp_path):
     # pitch-motor run drifts by ~8 rad after its stick-slip phase at 20-35 s). This quick run (the fit is
     # deterministic): pitch 0.00178, yaw 2.632 (shorter windows end before most of the drift). Thresholds:
     # 4x the full-run pitch MSE, and the quick yaw MSE + 14 % (3.0 rad²; a drift after stick-slip amplifies
-    # last-digit differences between platforms). Fixing the yaw Coulomb friction at twice its fitted value
-    # gives a held-out yaw MSE above it (see the issue-15 commit), which the old 6.0 rad² let pass.
+    # last-digit differences between platforms). Fixing the yaw viscous friction b_h at 0.0027 (3x its fitted
+    # value) gives 3.03, which fails here and passed the old 6.0 rad².
     assert val["alpha_v"] < 0.004
     assert val["alpha_h"] < 3.0
     # the centrifugal lift: the beam leaves its stop in the held-out yaw-motor run and the model follows it
@@ -159,7 +159,8 @@ def test_mpu6050_quick_fit_scale_factor_within_the_run_to_run_spread(tmp_path):
     assert 0.002 < _value(out, "tau_z") < 0.012
     # held-out fast run, z channel: full-run MSE 3.18 (rad/s)², dominated by the stepper's shaft ripple that the
     # encoder and the gyro see differently (a floor no model of the gyro removes); this quick fit: 3.228.
-    # Threshold 3.4 = the quick MSE + 5 %: 4.0 let a 24 % worse prediction pass.
+    # Threshold 3.4 = the quick MSE + 5 % (4.0 let a 24 % worse prediction pass). On that floor the MSE only
+    # sees gross errors (a 3 % scale-factor error adds 0.014); the scale factor is checked directly above.
     assert split_mse(out.evaluation, "validation")["rate_meas_z"] < 3.4
 
 
