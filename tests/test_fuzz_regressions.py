@@ -461,3 +461,66 @@ def test_discover_accepts_quiet():
 def test_parse_config_still_accepts_the_base(ws):
     cfg = parse_config(copy.deepcopy(BASE), ws / "fit.yaml")
     assert cfg.name == "fuzz" and cfg.data.outputs == ("alpha_h",)
+
+
+# --- the model terms the issue names: cubic cable physics, term labels, coupling-gain names -------------------
+
+def _yaw_torque_term(model, alpha_h: float, values: dict) -> float:
+    """J_h·dΩ_h/dt of trms.horizontal at rest except α_h, with the parameter values given."""
+    import casadi as ca
+
+    xdot, _ = model.reduced_ode()
+    f = ca.Function("f", [model.x, model.u, model.p], [xdot])
+    x = np.zeros(model.nx)
+    x[model.state_names.index("alpha_h")] = alpha_h
+    p = model.parameters.with_values(values).values
+    return float(f(x, [0.0], p)[model.state_names.index("omega_h")])
+
+
+def test_cubic_cable_computes_the_documented_k3_times_offset_angle_cubed():
+    model = build_model("trms.horizontal", terms={"friction_yaw": "viscous"},
+                        add=[{"kind": "cable.cubic", "at": "cable"}])
+    a0 = model.parameters["alpha0_cable"]
+    assert a0.vary is False and a0.value == 0.0 and a0.unit == "rad"  # fixed at 0 unless a config frees it
+    k3, alpha, offset = 0.05, 0.4, 0.1
+    base = _yaw_torque_term(model, alpha, {"k3_cable": 0.0, "alpha0_cable": offset})
+    with_cubic = _yaw_torque_term(model, alpha, {"k3_cable": k3, "alpha0_cable": offset})
+    at_zero = _yaw_torque_term(model, alpha, {"k3_cable": k3, "alpha0_cable": 0.0})
+    ratio = (with_cubic - base) / (at_zero - _yaw_torque_term(model, alpha, {"k3_cable": 0.0}))
+    assert ratio == pytest.approx(((alpha - offset) / alpha) ** 3, rel=1e-9)  # (α_h − α₀)³, not α_h³
+    # with an estimated neutral angle of the linear cable (offset: true), the cubic shares it: one cable, one α₀
+    shared = build_model("trms.horizontal", terms={"cable": {"kind": "linear", "offset": True}},
+                         add=[{"kind": "cable.cubic", "at": "cable"}])
+    assert [n for n in shared.parameters.names if n.startswith("alpha0")] == ["alpha0_cable"]
+    assert shared.parameters["alpha0_cable"].vary is True
+
+
+def test_added_term_labels_name_their_family():
+    model = build_model("trms.horizontal", add=[{"kind": "cable.cubic", "at": "cable"},
+                                                {"kind": "friction.viscous", "at": "yaw"}])
+    terms = model.describe()["terms"]
+    assert terms["extra[0]@cable"] == "cable.cubic" and terms["extra[1]@yaw"] == "friction.viscous"
+    assert terms["cable"] == "linear"  # a slot's term: the slot names the family
+
+
+def test_each_coupling_kind_has_its_own_gain_name_and_unit():
+    units = {}
+    for kind in ("momentum", "linear"):
+        m = build_model("trms.newton", terms={"coupling_tail_pitch": kind, "coupling_main_yaw": kind})
+        units[kind] = {n: m.parameters[n].unit for n in m.parameters.names if n.startswith(("k_t", "k_m"))
+                       and n not in ("k_tv", "k_th")}
+    assert units["momentum"] == {"k_t": "N·m·s²/rad", "k_m": "N·m·s²/rad"}
+    assert units["linear"] == {"k_t_lin": "N·m·s/rad", "k_m_lin": "N·m·s/rad"}
+    gains = {s: build_model("trms.chalupa", terms={"coupling_main_yaw": {"kind": "filter", "source": s}})
+             .parameters for s in ("moment", "speed")}
+    assert gains["moment"]["K_c_m"].unit == "-" and "K_c_m" not in gains["speed"]
+    assert gains["speed"]["K_c_m_speed"].unit == "N·m·s/rad"
+
+
+def test_synthetic_data_is_never_labelled_measured():
+    from trms_id.reporting.plots import data_label
+
+    ds = make_synthetic(build_model("trms.horizontal"), inputs={"u_h": 1.0}, duration=0.5, dt=0.05, name="s")
+    assert data_label(ds.meta) == "synthetic data"
+    assert data_label({"kind": "measured", "dataset": "emps_training"}) == "measured"
+    assert data_label({}) == "data"
