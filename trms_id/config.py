@@ -190,6 +190,8 @@ class EstimationConfig:
     multistart: int = 1
     seed: int = 0
     init_nodes: str = "data"
+    #: ``estimation.uncertainty``: covariance method and its options (validated by ``_parse_uncertainty``)
+    uncertainty: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -401,7 +403,7 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
 def _parse_estimation(v: Any) -> EstimationConfig:
     e = _mapping(v, "estimation")
     allowed = ("method", "shooting_interval", "integrator", "initial_states", "output_weights", "noise_sigma",
-               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes")
+               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "uncertainty")
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
@@ -444,7 +446,34 @@ def _parse_estimation(v: Any) -> EstimationConfig:
         multistart=_int(e.get("multistart", d.multistart), "estimation.multistart", minimum=1),
         seed=_int(e.get("seed", d.seed), "estimation.seed"),
         init_nodes=_str(e.get("init_nodes", d.init_nodes), "estimation.init_nodes", ("data", "simulation")),
+        uncertainty=_parse_uncertainty(e.get("uncertainty")),
     )
+
+
+def _parse_uncertainty(v: Any) -> dict:
+    """``estimation.uncertainty``: a method name, or a mapping {method, <that method's options>}."""
+    from .estimation.uncertainty import DEFAULT_UNCERTAINTY_METHOD, UncertaintyOptions
+
+    path = "estimation.uncertainty"
+    if v is None:
+        return {}
+    if isinstance(v, str):
+        v = {"method": v}
+    u = dict(_mapping(v, path))
+    method = _str(u.get("method", DEFAULT_UNCERTAINTY_METHOD), f"{path}.method", tuple(UncertaintyOptions.KEYS))
+    _keys(u, ("method",) + UncertaintyOptions.KEYS[method], path)
+    out: dict = {"method": method}
+    for key in ("bandwidth", "block_length"):
+        if key in u:
+            out[key] = None if u[key] == "auto" else _int(u[key], f"{path}.{key}", minimum=0 if key == "bandwidth"
+                                                          else 1)
+    if "prewhiten" in u:
+        out["prewhiten"] = _bool(u["prewhiten"], f"{path}.prewhiten")
+    if "resamples" in u:
+        out["resamples"] = _int(u["resamples"], f"{path}.resamples", minimum=2)
+    if "seed" in u:
+        out["seed"] = _int(u["seed"], f"{path}.seed")
+    return out
 
 
 def _parse_report(v: Any, base: Path, name: str) -> ReportConfig:

@@ -231,6 +231,37 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
     return loaded
 
 
+def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loaded: LoadedData,
+                       per_experiment: Sequence[str] = ()) -> None:
+    """Refuse training data that cannot support the unknowns, before any work (DataError naming the datasets).
+
+    * an output column that is exactly constant in a training record (a dead sensor, a wrong column
+      or a scale of 0: it carries no information about the dynamics);
+    * no more residuals (samples × measured outputs, over the training records) than unknowns
+      (free parameters, per-experiment ones once per record, plus the estimated initial states):
+      the fit would interpolate, with no degree of freedom left to judge it.
+    """
+    train = loaded.experiments.get("train", [])
+    for i, exp in enumerate(train):
+        for j, o in enumerate(exp.outputs):
+            col = exp.y[:, j]
+            if col.size and np.all(col == col[0]):
+                raise DataError(f"data.train[{i}]: output {o!r} of dataset {exp.name} is exactly constant "
+                                f"({col[0]:g} over {col.size} samples): it carries no information to fit; check the "
+                                f"column mapping and scale (data.columns.{o}) or leave {o} out of data.outputs")
+    n_res = sum(exp.n * len(exp.outputs) for exp in train)
+    n_shared = sum(1 for p in params if p.vary and p.name not in per_experiment)
+    n_own = len(per_experiment) * len(train)
+    n_x0 = sum(len(exp.free_states(model)) for exp in train)
+    unknowns = n_shared + n_own + n_x0
+    if n_res <= unknowns:
+        names = ", ".join(f"{exp.name} ({exp.n} samples)" for exp in train)
+        raise DataError(f"data.train: datasets {names} give {n_res} residuals for {unknowns} unknowns "
+                        f"({n_shared + n_own} free parameters + {n_x0} estimated initial states): the data cannot "
+                        f"support the fit; use longer records, fewer free parameters (vary: false) or fixed "
+                        f"initial states (estimation.initial_states)")
+
+
 # --- estimation ------------------------------------------------------------------------------
 
 def estimation_options(cfg: FitConfig):
@@ -241,11 +272,18 @@ def estimation_options(cfg: FitConfig):
         integ = IntegratorOptions.from_mapping(e.integrator, "estimation.integrator")
     except ModelError as exc:
         raise ConfigError(str(exc)) from None
+    from .errors import EstimationError
+    from .estimation import UncertaintyOptions
+
+    try:
+        unc = UncertaintyOptions.from_mapping(e.uncertainty, "estimation.uncertainty")
+    except EstimationError as exc:
+        raise ConfigError(str(exc)) from None
     return EstimationOptions(method=e.method, shooting_interval=e.shooting_interval, integrator=integ,
                              hessian=e.hessian, output_weights=dict(e.output_weights),
                              noise_sigma=dict(e.noise_sigma), tol=e.tol, max_iter=e.max_iter,
                              linear_solver=e.linear_solver, multistart=e.multistart, seed=e.seed,
-                             init_nodes=e.init_nodes)
+                             init_nodes=e.init_nodes, uncertainty=unc)
 
 
 @dataclass
@@ -256,13 +294,17 @@ class FitOutcome:
     model: Model
     result: object
     evaluation: dict
-    success: bool
+    success: bool  # the solver's success (see ``status`` for the judgement of the fit)
+    #: ``converged``, ``unreliable`` or ``failed`` (what status.json says)
+    status: str = "converged"
+    #: the judgement (training findings of the estimator plus the held-out checks)
+    diagnostics: object = None
 
 
 def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None,
              integrator: IntegratorOptions | None = None, options=None,
              per_experiment: Sequence[str] = (), estimate_x0: bool = True) -> dict:
-    """Free-run MSE/NRMSE per split, experiment and output.
+    """Free-run MSE/NRMSE per split, experiment and output, with what each held-out record needed.
 
     Training experiments start from their fitted initial states (and use their own values of
     per-experiment parameters). Held-out experiments: with ``estimate_x0`` their estimated initial
@@ -271,61 +313,137 @@ def evaluate(model: Model, params: ParameterSet, loaded: LoadedData, result=None
     with estimated initial conditions), so one noisy first sample does not offset the whole free
     run; states not estimated start from the measured first sample or the defaults. If that fit
     fails, the experiment starts from the first measured sample and per-experiment parameters take
-    ``params`` (the mean of the training values). ``options`` (EstimationOptions; output weights
-    should be the training ones) configure that fit.
+    ``params`` (the mean of the training values); the record's ``note`` says so. ``options``
+    (EstimationOptions; output weights should be the training ones) configure that fit.
+
+    Each record also holds ``diverged`` (the free run is not finite or leaves the measured range by
+    far, :func:`trms_id.estimation.diagnostics.diverged`), ``mse_constant`` (MSE of the training
+    mean of each output on this record) and, for held-out records, ``parameter_estimates`` of the
+    per-experiment parameters fitted on them (value, standard error, interval).
     """
     from .estimation import free_run, metrics
+    from .estimation.diagnostics import diverged
 
     fits = {e.name: e for e in result.experiments} if result is not None else {}
+    means = _training_means(loaded)
     out: dict = {}
     for split in SPLITS:
         out[split] = {}
         for exp in loaded.experiments.get(split, []):
-            p_exp, x0, source, sim = params, exp.x0, "data", None
+            p_exp, x0, source, sim, note, estimates = params, exp.x0, "data", None, None, {}
             if split == "train" and exp.name in fits:
                 fit = fits[exp.name]
                 x0, source, sim = dict(fit.x0), "fitted", fit.free_run  # the estimator's own free run
                 if fit.parameters:
                     p_exp = params.with_values({k: e.value for k, e in fit.parameters.items()})
             elif estimate_x0 and (per_experiment or exp.free_states(model)):
-                held = _fit_held_out(model, params, exp, integrator, options, per_experiment)
+                held, note = _fit_held_out(model, params, exp, integrator, options, per_experiment)
                 if held is not None:
-                    x0, p_exp, sim = held
+                    x0, p_exp, sim, estimates = held
                     source = "estimated"
+            y_sim = None
             if sim is None:
-                sim = free_run(model, exp, p_exp, x0, integrator)
-            y_sim = np.column_stack([sim[o] for o in exp.outputs])
+                try:
+                    sim = free_run(model, exp, p_exp, x0, integrator)
+                except Exception as exc:  # a free run that cannot be simulated is a diverged record, not a crash
+                    log.warning("free run of %s failed: %s", exp.name, exc)
+                    note = ((note + "; ") if note else "") + f"free run failed ({type(exc).__name__}: {exc})"
+            if sim is not None:
+                y_sim = np.column_stack([sim[o] for o in exp.outputs])
+            else:
+                y_sim = np.full(exp.y.shape, np.nan)
             out[split][exp.name] = {"metrics": metrics(exp.y, y_sim, exp.outputs), "t": exp.t,
                                     "y": exp.y, "y_sim": y_sim, "outputs": exp.outputs,
                                     "x0": {k: float(v) for k, v in x0.items()}, "x0_source": source,
-                                    "parameters": {n: float(p_exp[n].value) for n in per_experiment}}
+                                    "parameters": {n: float(p_exp[n].value) for n in per_experiment},
+                                    "parameter_estimates": estimates,
+                                    "diverged": diverged(exp.y, y_sim), "note": note,
+                                    "mse_constant": {o: float(np.mean((exp.y[:, j] - means[o]) ** 2))
+                                                     for j, o in enumerate(exp.outputs) if o in means}}
     return out
 
 
+def _training_means(loaded: LoadedData) -> dict[str, float]:
+    """Mean of each output over the training records (the constant trivial predictor)."""
+    cols: dict[str, list[np.ndarray]] = {}
+    for exp in loaded.experiments.get("train", []):
+        for j, o in enumerate(exp.outputs):
+            cols.setdefault(o, []).append(exp.y[:, j])
+    return {o: float(np.mean(np.concatenate(v))) for o, v in cols.items() if v}
+
+
 def _fit_held_out(model: Model, params: ParameterSet, exp, integrator, options, per_experiment):
-    """(x0, parameters, free run) of a held-out experiment from an initial-state (+ per-experiment parameter)
-    fit, or None when that fit cannot be set up or fails."""
+    """((x0, parameters, free run, per-experiment estimates) or None, note) of a held-out experiment.
+
+    The initial-state (+ per-experiment parameter) fit; None with a note saying why when it cannot
+    be set up or fails (the record then starts from its first sample).
+    """
     from .errors import EstimationError
-    from .estimation import EstimationOptions, EstimationProblem
+    from .estimation import EstimationOptions, EstimationProblem, UncertaintyOptions
 
     fixed = params
     for p in params:
         fixed = fixed.updated(p.name, vary=p.name in per_experiment)
     opts = EstimationOptions() if options is None else options
-    # One start: the parameters are known, only a few states (and offsets) are fitted.
-    opts = replace(opts, multistart=1, **({"integrator": integrator} if integrator is not None else {}))
+    # One start: the parameters are known, only a few states (and offsets) are fitted; Gauss–Newton
+    # intervals are enough for the per-experiment values of a held-out record.
+    opts = replace(opts, multistart=1, uncertainty=UncertaintyOptions(method="gauss_newton"),
+                   **({"integrator": integrator} if integrator is not None else {}))
     try:
         res = EstimationProblem(model, exp, fixed, opts, per_experiment).solve()
     except EstimationError as exc:
         log.warning("held-out initial-state fit of %s could not be set up: %s", exp.name, exc)
-        return None
+        return None, f"held-out initial-state fit could not be set up ({exc}); starting from the first sample"
     if not res.success:
         log.warning("held-out initial-state fit of %s failed (%s); starting from the first sample",
                     exp.name, res.status)
-        return None
+        return None, f"held-out initial-state fit failed ({res.status}); starting from the first sample"
     fit = res.experiments[0]
     p_exp = params.with_values({k: e.value for k, e in fit.parameters.items()}) if fit.parameters else params
-    return dict(fit.x0), p_exp, fit.free_run
+    estimates = {k: {"value": e.value, "stderr": e.stderr, "interval95": e.interval95, "unit": e.unit,
+                     "at_bound": e.at_bound} for k, e in fit.parameters.items()}
+    return (dict(fit.x0), p_exp, fit.free_run, estimates), None
+
+
+def held_out_findings(evaluation: dict) -> list:
+    """Warnings for held-out records: diverged free runs, fallbacks, no better than the training mean."""
+    from .estimation.diagnostics import DIVERGED_RANGE_MULTIPLE, Finding
+
+    out = []
+    for split in ("validation", "test"):
+        for name, rec in evaluation.get(split, {}).items():
+            if rec.get("diverged"):
+                worst = float(np.nanmax(np.abs(rec["y_sim"]))) if np.any(np.isfinite(rec["y_sim"])) else math.nan
+                out.append(Finding("held_out_diverged", "warning", name,
+                                   f"{split} record {name}: the free run diverges (largest |output| {worst:.4g}, "
+                                   f"not finite or beyond {DIVERGED_RANGE_MULTIPLE:g}× the measured range); its MSE "
+                                   f"is shown apart and the split MSE is given with and without it"))
+            if rec.get("note"):
+                out.append(Finding("held_out_fallback", "warning", name, f"{split} record {name}: {rec['note']}"))
+            for o, m in rec["metrics"].items():
+                mc = rec.get("mse_constant", {}).get(o)
+                if not rec.get("diverged") and mc is not None and math.isfinite(m["mse"]) and m["mse"] >= mc:
+                    out.append(Finding("held_out_not_explained", "warning", f"{name}.{o}",
+                                       f"{split} record {name}, output {o}: free-run MSE {m['mse']:.4g} is no better "
+                                       f"than the training mean (MSE {mc:.4g})"))
+    return out
+
+
+def fit_verdict(result, evaluation: dict):
+    """The judgement of a finished fit: the estimator's diagnostics plus the held-out checks.
+
+    Returns ``(status, message, diagnostics)`` with status ``converged``, ``unreliable`` or ``failed``.
+    """
+    from .estimation.diagnostics import FitDiagnostics
+
+    diag = result.diagnostics if result.diagnostics is not None else FitDiagnostics(bool(result.success))
+    diag = diag.with_findings(held_out_findings(evaluation))
+    status = diag.status
+    message = str(result.message)
+    if status == "unreliable":
+        message = f"the solver reported success ({result.message}) but the fit is unreliable: " + \
+                  "; ".join(diag.problems)
+    return status, message, diag
 
 
 def run_fit(config: FitConfig | str | Path, out: Path | None = None,
@@ -340,6 +458,7 @@ def run_fit(config: FitConfig | str | Path, out: Path | None = None,
     params = apply_parameter_config(model.parameters, cfg.parameters, model.name)
     per_experiment = per_experiment_names(params, cfg.parameters)
     loaded = load_data(cfg, model)
+    check_data_support(cfg, model, params, loaded, per_experiment)
     options = estimation_options(cfg)
     problem = EstimationProblem(model, loaded.experiments["train"], params, options,
                                 per_experiment)  # validates inputs
@@ -355,9 +474,12 @@ def run_fit(config: FitConfig | str | Path, out: Path | None = None,
     # Held-out initial-state fits weight the outputs as training did.
     evaluation = evaluate(model, fitted, loaded, result, options.integrator,
                           replace(options, output_weights=problem.output_weights()), per_experiment)
-    write_fit_outputs(folder, cfg, model, result, evaluation, loaded)
-    write_status(folder, "converged" if result.success else "failed", str(result.message))
-    return FitOutcome(folder, model, result, evaluation, bool(result.success))
+    status, message, diagnostics = fit_verdict(result, evaluation)
+    write_fit_outputs(folder, cfg, model, result, evaluation, loaded, diagnostics)
+    n_best, n_starts = diagnostics.starts_at_best, diagnostics.n_starts
+    write_status(folder, status, message, warnings=diagnostics.warnings, problems=diagnostics.problems,
+                 starts_at_best=n_best, n_starts=n_starts, uncertainty=result.uncertainty_method)
+    return FitOutcome(folder, model, result, evaluation, bool(result.success), status, diagnostics)
 
 
 def _column_dict(c: ColumnMap) -> dict:
@@ -407,7 +529,8 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
                        **({"noise_sigma": dict(e.noise_sigma)} if e.noise_sigma else {}),
                        "hessian": e.hessian, "tol": e.tol, "max_iter": e.max_iter,
                        "linear_solver": e.linear_solver, "multistart": e.multistart, "seed": e.seed,
-                       "init_nodes": e.init_nodes},
+                       "init_nodes": e.init_nodes,
+                       "uncertainty": estimation_options(cfg).uncertainty.to_dict()},
     }
 
 

@@ -68,22 +68,24 @@ def cmd_fit(args) -> int:
     from pathlib import Path
 
     from ..pipeline import run_fit
-    from ..reporting.fit_report import split_mse
+    from ..reporting.fit_report import console_lines, split_mse
     from ..reporting.tables import MseTable
 
     outcome = run_fit(args.config, out=Path(args.out) if args.out else None,
                       progress=None if args.quiet else _Progress())
-    res = outcome.result
     labels = {o.name: (o.description or o.name) for o in outcome.model.outputs}
     columns = {split: split_mse(outcome.evaluation, split) for split in ("train", "validation", "test")
                if outcome.evaluation.get(split)}
+    # held-out MSE also without records whose free run diverged (their MSE would swamp the mean)
+    columns.update({f"{split} (without diverged)": split_mse(outcome.evaluation, split, include_diverged=False)
+                    for split in ("validation", "test")
+                    if any(r.get("diverged") for r in outcome.evaluation.get(split, {}).values())})
     table = MseTable.from_mapping(columns, labels, title="free-run MSE per split")
-    status = "converged" if outcome.success else "FAILED"
-    _print(f"{outcome.model.name}: solver {status} ({res.status}) after {res.iterations} iterations, "
-           f"{res.wall_time_init + res.wall_time_build + res.wall_time_solve:.1f} s")
+    for line in console_lines(outcome):
+        _print(line)
     _print(table.to_markdown())
     _print(f"run folder: {outcome.folder}")
-    return 0 if outcome.success else 1
+    return 0 if outcome.status == "converged" else 1
 
 
 def cmd_compare(args) -> int:

@@ -1,12 +1,13 @@
 """Grey-box parameter estimation: multiple/single-shooting weighted least squares solved with IPOPT."""
 
+from .diagnostics import FitDiagnostics, Finding
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .options import EstimationOptions
 from .problem import EstimationProblem, estimate
 from .progress import IterationInfo
 from .result import EstimationResult, ExperimentFit, ParameterEstimate, StartRecord
-from .uncertainty import Confounding, IdentifiabilityReport
+from .uncertainty import Confounding, IdentifiabilityReport, UncertaintyOptions
 
 __all__ = [
     "Confounding",
@@ -15,10 +16,13 @@ __all__ = [
     "EstimationResult",
     "Experiment",
     "ExperimentFit",
+    "FitDiagnostics",
+    "Finding",
     "IdentifiabilityReport",
     "IterationInfo",
     "ParameterEstimate",
     "StartRecord",
+    "UncertaintyOptions",
     "estimate",
     "free_run",
     "metrics",

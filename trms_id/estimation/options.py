@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 from ..errors import EstimationError, ModelError
 from ..integrators import IntegratorOptions
+from .uncertainty import UncertaintyOptions
 
 METHODS = ("multiple_shooting", "single_shooting")
 HESSIANS = ("gauss-newton", "exact")
@@ -67,6 +68,9 @@ class EstimationOptions:
         a standard error, it must also lie closer to the bound than one standard error).
     ipopt_options : mapping
         Extra IPOPT options (names without the ``ipopt.`` prefix), passed through unchanged.
+    uncertainty : UncertaintyOptions
+        How the covariance of the estimates is computed (Gauss–Newton, sandwich, HAC or block
+        bootstrap; see :mod:`trms_id.estimation.uncertainty`).
     """
 
     method: str = "multiple_shooting"
@@ -87,6 +91,7 @@ class EstimationOptions:
     weak_tol: float = 1e-3
     bound_tol: float = 1e-4
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
+    uncertainty: UncertaintyOptions = field(default_factory=UncertaintyOptions)
 
     def __post_init__(self) -> None:
         def fail(name: str, msg: str) -> None:
@@ -130,6 +135,8 @@ class EstimationOptions:
         if not isinstance(self.ipopt_options, Mapping):
             fail("ipopt_options", "must be a mapping of IPOPT option names to values")
         object.__setattr__(self, "ipopt_options", dict(self.ipopt_options))
+        if not isinstance(self.uncertainty, UncertaintyOptions):
+            fail("uncertainty", f"must be an UncertaintyOptions, got {type(self.uncertainty).__name__}")
 
     @classmethod
     def from_mapping(cls, spec: Mapping | None, where: str = "estimation") -> "EstimationOptions":
@@ -145,6 +152,8 @@ class EstimationOptions:
                 spec["integrator"] = IntegratorOptions.from_mapping(spec["integrator"], f"{where}.integrator")
             except ModelError as exc:
                 raise EstimationError(str(exc)) from None
+        if "uncertainty" in spec and not isinstance(spec["uncertainty"], UncertaintyOptions):
+            spec["uncertainty"] = UncertaintyOptions.from_mapping(spec["uncertainty"], f"{where}.uncertainty")
         try:
             return cls(**spec)
         except EstimationError as exc:
@@ -157,6 +166,8 @@ class EstimationOptions:
             v = getattr(self, f.name)
             if isinstance(v, IntegratorOptions):
                 v = dataclasses.asdict(v)
+            elif isinstance(v, UncertaintyOptions):
+                v = v.to_dict()
             elif isinstance(v, Mapping):
                 v = dict(v)
             out[f.name] = v

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import replace
 from typing import Callable, Mapping, Sequence
 
 import casadi as ca
@@ -16,14 +17,17 @@ from ..integrators import transition
 from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_states
+from .bootstrap import refit_draws
+from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
 from .options import EstimationOptions
 from .progress import IterationInfo, IterationRecorder
 from .result import EstimationResult, ExperimentFit, ParameterEstimate, StartRecord
+from .scores import sample_scores
 from .shooting import ExperimentGrid, MultipleShootingNLP, SingleShootingNLP
-from .uncertainty import Entry, IdentifiabilityReport, Uncertainty, analyse
+from .uncertainty import Entry, Uncertainty, analyse, not_assessed, score_meat, with_covariance
 
 log = logging.getLogger(__name__)
 
@@ -484,8 +488,8 @@ class EstimationProblem:
             except Exception:
                 gaps = None
 
-        # --- free runs ---------------------------------------------------------------------------
-        sims, mets = [], []
+        # --- free runs of the fit and of the starting model --------------------------------------
+        sims, mets, y_fit, y_start = [], [], [], []
         for e, exp in enumerate(self.experiments):
             x0_map = {st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)}
             try:
@@ -500,14 +504,18 @@ class EstimationProblem:
                        for o in exp.outputs}
             sims.append(sim)
             mets.append(met)
+            y_fit.append(None if sim is None else np.column_stack([sim[o] for o in exp.outputs]))
+            y_start.append(self._start_free_run(exp, e))
 
         # --- uncertainty from the free-run sensitivities --------------------------------------
-        entries = [Entry(n, float(v), float(t), True) for n, v, t in zip(self._theta_labels, theta, self._typical)]
+        entries = [Entry(n, float(v), float(t), True, p.unit)
+                   for n, v, t, p in zip(self._theta_labels, theta, self._typical, self._free_params)]
         for e, exp in enumerate(self.experiments):
             for i in self._x0_free_idx[e]:
                 entries.append(Entry(f"{exp.name}.x0[{m.state_names[i]}]", float(x0s[e][i] * self._x_scale[i]),
-                                     float(self._x_scale[i]), False))
+                                     float(self._x_scale[i]), False, m.states[i].unit))
         n_res = nlp.n_res
+        umethod = opts.uncertainty.method
         try:
             if self._ss_analysis is None:
                 self._ss_analysis = self._single_shooting("gauss-newton")
@@ -519,19 +527,40 @@ class EstimationProblem:
             if all(sim is not None and np.all(np.isfinite(sim.x)) for sim in sims):
                 nodes = [(sim.x[g.node_samples] / self._x_scale).ravel() for sim, g in zip(sims, self._grids)]
             F, _, ssr = ss.fisher(w_ss, nodes)
-            unc = analyse(F, ssr, n_res, entries, opts.identifiability_tol, opts.weak_tol)
+            meat, details = None, {}
+            if umethod in ("sandwich", "hac") and np.isfinite(F).all():
+                meat, details = score_meat(sample_scores(ss, w_ss), umethod, opts.uncertainty.bandwidth,
+                                           opts.uncertainty.prewhiten)
+            unc = analyse(F, ssr, n_res, entries, opts.identifiability_tol, opts.weak_tol, meat=meat,
+                          method=umethod if meat is not None else "gauss_newton", details=details)
         except Exception as exc:  # analysis problems are reported, never raised
             log.warning("uncertainty analysis failed: %s", exc)
             message += f"; uncertainty analysis failed: {exc}"
             n = len(entries)
             unc = Uncertainty(np.full((n, n), np.nan), np.full(n, np.nan), np.zeros(n, bool), math.nan,
-                              n_res - n, IdentifiabilityReport(tuple(x.name for x in entries), 0, math.inf, ()))
+                              n_res - n, not_assessed([x.name for x in entries],
+                                                      f"the analysis failed ({type(exc).__name__}: {exc})"))
+        if umethod == "block_bootstrap" and rec.success and unc.report.assessed and all(y is not None for y in y_fit):
+            x0_maps = [{st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)}
+                       for e in range(len(self.experiments))]
+            draws, details = refit_draws(self, fitted, x0_maps, y_fit, [x.name for x in entries], opts.uncertainty)
+            if draws.shape[0] >= 2:
+                unc = with_covariance(unc, np.cov(draws, rowvar=False).reshape(len(entries), len(entries)),
+                                      "block_bootstrap", details)
+            else:
+                unc = replace(unc, details={**details, "note": "fewer than 2 resamples converged: Gauss–Newton "
+                                                               "covariance kept"})
         dof = unc.dof
         q975 = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
         estimates, own = [], {}
         for k, (p, v) in enumerate(zip(self._free_params, theta)):
             se = float(unc.stderr[k]) if unc.identifiable[k] and math.isfinite(unc.stderr[k]) else None
-            iv = (float(v - q975 * se), float(v + q975 * se)) if se is not None and math.isfinite(q975) else None
+            sym = (float(v - q975 * se), float(v + q975 * se)) if se is not None and math.isfinite(q975) else None
+            # The interval is reported clipped to the bounds, and says which bounds it crosses.
+            iv, crosses = sym, ()
+            if sym is not None:
+                crosses = tuple(side for side, hit in (("lower", sym[0] < p.lower), ("upper", sym[1] > p.upper)) if hit)
+                iv = (max(sym[0], p.lower), min(sym[1], p.upper))
             # "Near" is relative to the bound itself (or the parameter's typical size for a zero bound) —
             # and, when the estimate has a standard error, closer to the bound than one standard error:
             # a small, well-determined value (3e-5 ± 1e-6 inside [0, 10]) is not "at" its bound.
@@ -539,7 +568,7 @@ class EstimationProblem:
                            and (se is None or abs(v - b) < se)
                            for b in (p.lower, p.upper))
             est = ParameterEstimate(self._theta_labels[k], float(v), float(p.value), p.unit, p.lower, p.upper,
-                                    se, iv, at_bound)
+                                    se, iv, at_bound, sym, crosses)
             if self._theta_owner[k] is None:
                 estimates.append(est)
             else:
@@ -548,6 +577,23 @@ class EstimationProblem:
         with np.errstate(invalid="ignore", divide="ignore"):
             sd = np.sqrt(np.diag(cov))
             corr = cov / np.outer(sd, sd)
+
+        # --- judgement: trivial predictors, records, whiteness -------------------------------------
+        ys = [exp.y for exp in self.experiments]
+        outs = [exp.outputs for exp in self.experiments]
+        pooled = _pooled_means(ys, outs)
+        weights = self._weights_by_output
+        record_notes, whiteness = [], {}
+        for e, exp in enumerate(self.experiments):
+            if y_fit[e] is not None:
+                record_notes += record_findings(exp.name, exp.y, y_fit[e], exp.outputs)
+                whiteness[exp.name] = {o: ljung_box_p(exp.y[:, j] - y_fit[e][:, j]) for j, o in enumerate(exp.outputs)}
+            else:
+                record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
+        baselines = output_baselines(ys, y_fit, y_start, outs)
+        diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
+                               baselines, records, _weighted_cost(ys, y_fit, outs, weights),
+                               _weighted_cost(ys, y_start, outs, weights), whiteness, unc.method, record_notes)
 
         fits = []
         off = nth
@@ -558,12 +604,17 @@ class EstimationProblem:
                 x0_se[m.state_names[i]] = float(se) if unc.identifiable[off] and math.isfinite(se) else None
                 off += 1
             met = mets[e]
+            yc = {o: float(np.mean((exp.y[:, j] - pooled[o]) ** 2)) for j, o in enumerate(exp.outputs)}
+            y0 = y_start[e]
+            ysm = {o: (float(np.mean((y0[:, j] - exp.y[:, j]) ** 2)) if y0 is not None and np.all(np.isfinite(y0[:, j]))
+                       else math.nan) for j, o in enumerate(exp.outputs)}
             fits.append(ExperimentFit(exp.name, {st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)},
                                       x0_se, sims[e], exp.outputs,
                                       {o: met[o]["mse"] for o in exp.outputs},
                                       {o: met[o]["nrmse"] for o in exp.outputs},
                                       {o: met[o]["fit_percent"] for o in exp.outputs},
-                                      None if gaps is None else float(gaps[e]), own.get(e, {})))
+                                      None if gaps is None else float(gaps[e]), own.get(e, {}),
+                                      yc, ysm, whiteness.get(exp.name, {}), diverged(exp.y, y_fit[e])))
         return EstimationResult(
             success=rec.success, status=rec.status, message=message, iterations=rec.iterations, cost=rec.cost,
             wall_time_build=self.wall_time_build, wall_time_solve=t_solve, wall_time_init=self.wall_time_init,
@@ -572,7 +623,38 @@ class EstimationProblem:
             covariance_names=tuple(self._theta_labels), identifiability=unc.report,
             experiments=tuple(fits), starts=tuple(records), method=opts.method, hessian=opts.hessian,
             n_residuals=n_res, dof=dof, sigma2=unc.sigma2, history=history,
-            wall_time_analysis=time.perf_counter() - t0)
+            wall_time_analysis=time.perf_counter() - t0, diagnostics=diagnostics,
+            uncertainty_method=unc.method, uncertainty_details=dict(unc.details))
+
+    def _start_free_run(self, exp: Experiment, e: int) -> np.ndarray | None:
+        """(N, ny) free run of the starting model (initial parameters and initial-state guess), or None."""
+        try:
+            x0 = {st: float(v) for st, v in zip(self.model.state_names, self._x0_guesses[e])}
+            sim = free_run(self.model, exp, self.parameters, x0, self.options.integrator)
+            y = np.column_stack([sim[o] for o in exp.outputs])
+        except Exception as exc:  # the start may not even simulate: then it is no baseline
+            log.info("free run of the starting model on %s failed: %s", exp.name, exc)
+            return None
+        return y if np.all(np.isfinite(y)) else None
+
+
+def _pooled_means(ys: Sequence[np.ndarray], outputs: Sequence[Sequence[str]]) -> dict[str, float]:
+    """Mean of each output over every experiment that measures it (the constant trivial predictor)."""
+    cols: dict[str, list[np.ndarray]] = {}
+    for y, outs in zip(ys, outputs):
+        for j, o in enumerate(outs):
+            cols.setdefault(o, []).append(y[:, j])
+    return {o: float(np.mean(np.concatenate(v))) for o, v in cols.items()}
+
+
+def _weighted_cost(ys, y_model, outputs, weights: Mapping[str, float]) -> float:
+    """½Σ w·(ŷ − y)² of free runs over all experiments; NaN if any run is missing or not finite."""
+    total = 0.0
+    for y, yh, outs in zip(ys, y_model, outputs):
+        if yh is None or not np.all(np.isfinite(yh)):
+            return math.nan
+        total += 0.5 * sum(weights[o] * float(np.sum((yh[:, j] - y[:, j]) ** 2)) for j, o in enumerate(outs))
+    return total
 
 
 def _local_slopes(y: np.ndarray, dt: float, h: int) -> np.ndarray:

@@ -11,6 +11,7 @@ from scipy import stats
 
 from ..params import ParameterSet
 from ..simulation import Simulation
+from .diagnostics import FitDiagnostics, identifiability_lines
 from .progress import IterationInfo
 from .uncertainty import IdentifiabilityReport
 
@@ -32,6 +33,8 @@ class ParameterEstimate:
     """One free parameter after the fit (physical units).
 
     ``stderr``/``interval95`` are ``None`` when the parameter is not identifiable from the data.
+    ``interval95`` is clipped to the bounds; ``interval95_symmetric`` is the unclipped
+    ``value ± t·stderr`` and ``crosses_bound`` names the bounds it crosses (``"lower"``, ``"upper"``).
     """
 
     name: str
@@ -43,6 +46,8 @@ class ParameterEstimate:
     stderr: float | None
     interval95: tuple[float, float] | None
     at_bound: bool
+    interval95_symmetric: tuple[float, float] | None = None
+    crosses_bound: tuple[str, ...] = ()
 
     @property
     def rel_stderr(self) -> float | None:
@@ -55,7 +60,9 @@ class ParameterEstimate:
                 "lower": _safe(self.lower), "upper": _safe(self.upper), "stderr": _safe(self.stderr),
                 "rel_stderr": _safe(self.rel_stderr),
                 "interval95": None if self.interval95 is None else [_safe(x) for x in self.interval95],
-                "at_bound": self.at_bound}
+                "interval95_symmetric": (None if self.interval95_symmetric is None
+                                         else [_safe(x) for x in self.interval95_symmetric]),
+                "crosses_bound": list(self.crosses_bound), "at_bound": self.at_bound}
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +83,13 @@ class ExperimentFit:
     fit_percent: Mapping[str, float]
     max_gap: float | None = None  # largest continuity gap (scaled states) of the multiple-shooting solution
     parameters: Mapping[str, ParameterEstimate] = field(default_factory=dict)
+    #: per output: MSE of the training mean (a constant) on this record, and of the starting model's free run
+    mse_constant: Mapping[str, float] = field(default_factory=dict)
+    mse_start: Mapping[str, float] = field(default_factory=dict)
+    #: per output: Ljung–Box p-value of the free-run residual
+    whiteness_p: Mapping[str, float] = field(default_factory=dict)
+    #: the free run is not finite or leaves the measured range by far (see diagnostics.diverged)
+    diverged: bool = False
 
     def to_dict(self, trajectories: bool = False) -> dict:
         out = {"name": self.name, "x0": {k: _safe(v) for k, v in self.x0.items()},
@@ -83,7 +97,11 @@ class ExperimentFit:
                "mse": {k: _safe(v) for k, v in self.mse.items()},
                "nrmse": {k: _safe(v) for k, v in self.nrmse.items()},
                "fit_percent": {k: _safe(v) for k, v in self.fit_percent.items()},
-               "max_gap": _safe(self.max_gap)}
+               "max_gap": _safe(self.max_gap),
+               "mse_constant": {k: _safe(v) for k, v in self.mse_constant.items()},
+               "mse_start": {k: _safe(v) for k, v in self.mse_start.items()},
+               "whiteness_p": {k: _safe(v) for k, v in self.whiteness_p.items()},
+               "diverged": self.diverged}
         if self.parameters:
             out["parameters"] = {k: e.to_dict() for k, e in self.parameters.items()}
         if trajectories and self.free_run is not None:
@@ -144,6 +162,18 @@ class EstimationResult:
     wall_time_analysis: float = 0.0
     #: initial simulation and node guesses before the graph is built (s); 0 when not measured
     wall_time_init: float = 0.0
+    #: the judgement of the fit (trivial predictors, identifiability, starts, whiteness)
+    diagnostics: FitDiagnostics | None = None
+    #: how the covariance was computed (see estimation.uncertainty) and what that method chose
+    uncertainty_method: str = "gauss_newton"
+    uncertainty_details: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def fit_status(self) -> str:
+        """``converged``, ``unreliable`` (the solver succeeded but the fit must not be trusted) or ``failed``."""
+        if self.diagnostics is not None:
+            return self.diagnostics.status
+        return "converged" if self.success else "failed"
 
     # --- convenience views ------------------------------------------------------------------
     @property
@@ -195,18 +225,30 @@ class EstimationResult:
             "experiments": [e.to_dict(trajectories) for e in self.experiments],
             "starts": [s.to_dict() for s in self.starts],
             "history": [h.to_dict() for h in self.history],
+            "fit_status": self.fit_status,
+            "diagnostics": None if self.diagnostics is None else self.diagnostics.to_dict(),
+            "uncertainty": {"method": self.uncertainty_method, **dict(self.uncertainty_details)},
         }
 
     def summary(self) -> str:
-        """A readable fit report: status, parameter table, identifiability, per-experiment errors."""
+        """A readable fit report: status and judgement, parameter table, identifiability, per-experiment errors."""
+        verdict = {"converged": "converged", "unreliable": "UNRELIABLE", "failed": "FAILED"}[self.fit_status]
         lines = [f"Estimation ({self.method}, {self.hessian} Hessian): "
-                 f"{'converged' if self.success else 'FAILED'} — {self.status}, {self.iterations} iterations",
+                 f"{verdict} — solver {self.status}, {self.iterations} iterations",
                  f"  cost = {self.cost:.6g} (½Σw·r², {self.n_residuals} residuals, dof {self.dof}, "
                  f"σ̂² = {self.sigma2:.4g}); initial simulation {self.wall_time_init:.2f} s, "
                  f"graph build {self.wall_time_build:.2f} s, solve {self.wall_time_solve:.2f} s"]
+        diag = self.diagnostics
         if len(self.starts) > 1:
             costs = ", ".join(f"{s.cost:.4g}{'' if s.success else '!'}" for s in self.starts)
             lines.append(f"  multistart costs: {costs}")
+            if diag is not None:
+                lines.append(f"  {diag.tally()}")
+        if diag is not None:
+            for msg in diag.problems:
+                lines.append(f"  UNRELIABLE: {msg}")
+        lines.append(f"  standard errors: {self.uncertainty_method}"
+                     + (f" ({_details_text(self.uncertainty_details)})" if self.uncertainty_details else ""))
         lines.append("")
         w = max([len(e.name) for e in self.estimates] + [9])
         lines.append(f"  {'parameter':<{w}}  {'value':>12}  {'stderr':>10}  {'95% interval':>27}  unit")
@@ -214,12 +256,15 @@ class EstimationResult:
             se = f"{e.stderr:10.3g}" if e.stderr is not None else f"{'n/a':>10}"
             iv = (f"[{e.interval95[0]:11.5g}, {e.interval95[1]:11.5g}]" if e.interval95 is not None
                   else f"{'not identifiable':>27}")
-            flag = "  AT BOUND" if e.at_bound else ""
+            flag = ("  AT BOUND" if e.at_bound else "") + (f"  CROSSES {'/'.join(e.crosses_bound).upper()} BOUND"
+                                                            if e.crosses_bound else "")
             lines.append(f"  {e.name:<{w}}  {e.value:12.6g}  {se}  {iv:>27}  {e.unit}{flag}")
         rep = self.identifiability
         lines.append("")
-        lines.append(f"  identifiability: rank {rep.rank}/{len(rep.names)}, condition number {rep.condition_number:.3g}")
-        for s in rep.sentences():
+        rank = f"rank {rep.rank}/{len(rep.names)}" if rep.assessed else f"not assessed ({len(rep.names)} quantities)"
+        lines.append(f"  identifiability: {rank}, condition number {rep.condition_number:.3g}")
+        own = [pe for ex in self.experiments for pe in ex.parameters.values()]
+        for s in identifiability_lines(rep, list(self.estimates) + own, self.success):
             lines.append(f"    - {s}")
         if self.covariance_names:
             corr = np.asarray(self.correlation)
@@ -228,12 +273,25 @@ class EstimationResult:
                       if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.95]
             for a, b, c in strong:
                 lines.append(f"    - strong correlation {a} / {b}: {c:+.3f}")
+        if diag is not None and diag.warnings:
+            lines.append("")
+            lines.append("  warnings:")
+            for msg in diag.warnings:
+                lines.append(f"    - {msg}")
         lines.append("")
         for ex in self.experiments:
             errs = ", ".join(f"{o}: MSE {ex.mse[o]:.4g}, NRMSE {ex.nrmse[o]:.4g}" for o in ex.outputs)
-            lines.append(f"  experiment {ex.name}: free run {errs}")
+            lines.append(f"  experiment {ex.name}: free run {errs}" + ("  DIVERGED" if ex.diverged else ""))
+            if ex.mse_constant:
+                lines.append("    trivial predictors: " + ", ".join(
+                    f"{o}: training mean MSE {ex.mse_constant.get(o, math.nan):.4g}, starting model MSE "
+                    f"{ex.mse_start.get(o, math.nan):.4g}" for o in ex.outputs))
             lines.append("    x0: " + ", ".join(f"{k}={v:.5g}" for k, v in ex.x0.items()))
             for k, pe in ex.parameters.items():
                 se = f" ± {pe.stderr:.3g}" if pe.stderr is not None else " (not identifiable)"
                 lines.append(f"    {k} = {pe.value:.6g}{se} {pe.unit}")
         return "\n".join(lines)
+
+
+def _details_text(details: Mapping[str, object]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in details.items() if not isinstance(v, (dict, list)) or len(str(v)) < 60)

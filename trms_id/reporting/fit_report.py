@@ -17,13 +17,54 @@ from .tables import MseTable, markdown_table
 CORRELATION_REPORT_THRESHOLD = 0.95
 
 
-def split_mse(evaluation: dict, split: str) -> dict[str, float]:
-    """Mean over the experiments of a split of the per-output free-run MSE."""
+def split_mse(evaluation: dict, split: str, include_diverged: bool = True) -> dict[str, float]:
+    """Mean over the experiments of a split of the per-output free-run MSE (optionally without diverged records)."""
     per: dict[str, list[float]] = {}
     for rec in evaluation.get(split, {}).values():
+        if not include_diverged and rec.get("diverged"):
+            continue
         for o, m in rec["metrics"].items():
             per.setdefault(o, []).append(m["mse"])
     return {o: float(np.mean(v)) for o, v in per.items()}
+
+
+def diverged_records(evaluation: dict) -> dict[str, list[str]]:
+    """Names of the records whose free run diverged, per split (only splits that have some)."""
+    out = {split: [n for n, rec in recs.items() if rec.get("diverged")] for split, recs in evaluation.items()}
+    return {k: v for k, v in out.items() if v}
+
+
+def held_out_records(evaluation: dict) -> dict:
+    """JSON-safe per held-out record: split, initial state and its source, divergence, note, fitted parameters."""
+    out = {}
+    for split in ("validation", "test"):
+        for name, rec in evaluation.get(split, {}).items():
+            out[name] = {"split": split, "x0": rec.get("x0"), "x0_source": rec.get("x0_source"),
+                         "diverged": bool(rec.get("diverged", False)), "note": rec.get("note"),
+                         "mse_constant": rec.get("mse_constant", {}),
+                         "parameters": rec.get("parameter_estimates") or
+                         {k: {"value": v} for k, v in rec.get("parameters", {}).items()}}
+    return out
+
+
+def console_lines(outcome) -> list[str]:
+    """What ``trms-id fit`` prints about the judgement of a fit (status, tally, problems, warnings)."""
+    res, diag = outcome.result, outcome.diagnostics
+    word = {"converged": "converged", "unreliable": "UNRELIABLE", "failed": "FAILED"}.get(outcome.status,
+                                                                                          outcome.status)
+    t = res.wall_time_init + res.wall_time_build + res.wall_time_solve
+    head = f"{outcome.model.name}: fit {word} (solver {res.status} after {res.iterations} iterations, {t:.1f} s)"
+    lines = [head]
+    if diag is None:
+        return lines
+    if diag.tally():
+        lines.append(f"  multistart: {diag.tally()}")
+    lines.append(f"  standard errors: {res.uncertainty_method}")
+    for msg in diag.problems:
+        lines.append(f"  UNRELIABLE: {msg}")
+    for msg in diag.warnings:
+        lines.append(f"  warning: {msg}")
+    return lines
 
 
 def evaluation_summary(evaluation: dict) -> dict:
@@ -94,34 +135,50 @@ def parameter_correlation(result) -> tuple[list[str], list[list[float]]]:
     return [names[i] for i in keep], corr.tolist()
 
 
-def write_fit_outputs(folder: Path, cfg, model, result, evaluation: dict, loaded) -> None:
-    """Write everything a fit leaves behind; figures only if the config asks for plots."""
+def write_fit_outputs(folder: Path, cfg, model, result, evaluation: dict, loaded, diagnostics=None) -> None:
+    """Write everything a fit leaves behind; figures only if the config asks for plots.
+
+    ``diagnostics`` is the judgement including the held-out checks (default: the estimator's own).
+    """
+    from ..estimation.diagnostics import FitDiagnostics
+
+    if diagnostics is None:
+        diagnostics = result.diagnostics if result.diagnostics is not None else FitDiagnostics(bool(result.success))
     rows = parameter_rows(model, result, declared_truth(loaded, model))
     labels = {o.name: (o.description or o.name) for o in model.outputs}
     mse_by_split = {s: split_mse(evaluation, s) for s in ("train", "validation", "test") if evaluation.get(s)}
+    gone = diverged_records(evaluation)
+    mse_kept = {s: split_mse(evaluation, s, include_diverged=False) for s in mse_by_split}
     doc = {
         "model": model.name,
         "structure": model.structure,
         "success": bool(result.success),
+        "status": diagnostics.status,
         "solver": {"status": result.status, "message": result.message, "iterations": result.iterations,
                    "cost": result.cost, "wall_time_init": result.wall_time_init,
                    "wall_time_build": result.wall_time_build, "wall_time_solve": result.wall_time_solve},
+        "judgement": diagnostics.to_dict(),
+        "uncertainty": {"method": result.uncertainty_method, **dict(result.uncertainty_details)},
         "parameters": rows,
         "initial_states": {e.name: dict(e.x0) for e in result.experiments},
-        "held_out_initial_states": {name: {"x0": rec.get("x0"), "source": rec.get("x0_source")}
+        "held_out_initial_states": {name: {"x0": rec.get("x0"), "source": rec.get("x0_source"), "note": rec.get("note")}
                                     for split in ("validation", "test") for name, rec in evaluation.get(split, {}).items()},
+        "held_out": held_out_records(evaluation),
         "per_experiment_parameters": per_experiment_rows(result),
         "correlation": dict(zip(("names", "matrix"), parameter_correlation(result))),
         "identifiability": result.identifiability.to_dict(),
         "multistart": [s.to_dict() for s in result.starts],
+        "multistart_at_best": {"starts_at_best": diagnostics.starts_at_best, "starts": diagnostics.n_starts},
         "evaluation": evaluation_summary(evaluation),
         "mse": mse_by_split,
+        "diverged": gone,
+        "mse_without_diverged": mse_kept,
         "seed": cfg.estimation.seed,
     }
     write_json(folder / "result.json", doc)
     (folder / "parameters.csv").write_text(_parameters_csv(rows), encoding="utf-8")
     (folder / "report.md").write_text(fit_report_markdown(cfg, model, result, rows, mse_by_split, labels,
-                                                          evaluation), encoding="utf-8")
+                                                          evaluation, diagnostics), encoding="utf-8")
     if cfg.report.plots:
         for split, recs in evaluation.items():
             for name, rec in recs.items():
@@ -150,23 +207,38 @@ def _num(v) -> str:
     return f"{v:.5g}"
 
 
-def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluation) -> str:
+def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluation, diagnostics=None) -> str:
+    from ..estimation.diagnostics import EXPLAINED_MIN, FitDiagnostics, identifiability_lines
+
+    diag = diagnostics if diagnostics is not None else (result.diagnostics or FitDiagnostics(bool(result.success)))
     title = cfg.report.title or f"Fit of {model.name}: {cfg.name}"
-    status = "converged" if result.success else "**solver failed**"
+    status = {"converged": "converged", "unreliable": "**UNRELIABLE** (the solver reported success, but see below)",
+              "failed": "**solver failed**"}[diag.status]
     lines = [f"# {title}", "",
-             f"Solver: {status} — {result.status} after {result.iterations} iterations; "
+             f"Fit: {status} — solver {result.status} after {result.iterations} iterations; "
              f"initial simulation {result.wall_time_init:.2f} s, graph build {result.wall_time_build:.2f} s, "
              f"solve {result.wall_time_solve:.2f} s; "
              f"final cost {result.cost:.6g}.", ""]
+    if diag.tally():
+        lines += [f"Multistart: {diag.tally()}.", ""]
+    lines += [f"Standard errors: {_method_text(result)}.", ""]
+    if diag.problems:
+        lines += ["## Why this fit must not be trusted", ""]
+        lines += [f"- {m}" for m in diag.problems] + [""]
+    if diag.warnings:
+        lines += ["## Warnings", ""]
+        lines += [f"- {m}" for m in diag.warnings] + [""]
     lines += ["## Parameters", ""]
     table_rows = []
     has_truth = any(r["truth"] is not None for r in rows)
+    crossing = {e.name: e.crosses_bound for e in result.estimates if getattr(e, "crosses_bound", ())}
     for r in rows:
         if not r["free"]:
             continue
-        flag = "at bound" if r["at_bound"] else ""
+        notes = (["at bound"] if r["at_bound"] else []) + \
+                ([f"interval crosses {'/'.join(crossing[r['name']])} bound (clipped)"] if r["name"] in crossing else [])
         ci = f"[{_num(r['ci95_low'])}, {_num(r['ci95_high'])}]"
-        row = [r["name"], _num(r["value"]), _num(r["stderr"]), ci, r["unit"], flag]
+        row = [r["name"], _num(r["value"]), _num(r["stderr"]), ci, r["unit"], "; ".join(notes)]
         if has_truth:
             t, se = r["truth"], r["stderr"]
             dev = (r["value"] - t) / se if t is not None and se else None
@@ -186,6 +258,16 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
             [[r["experiment"], r["name"], _num(r["value"]), _num(r["stderr"]),
               f"[{_num(r['ci95_low'])}, {_num(r['ci95_high'])}]", r["unit"], "at bound" if r["at_bound"] else ""]
              for r in own_rows]))
+    held_params = [(name, k, v) for name, rec in held_out_records(evaluation).items()
+                   for k, v in (rec["parameters"] or {}).items()]
+    if held_params:
+        lines += ["Per-experiment parameters fitted on the held-out records (with every shared parameter fixed at "
+                  "its training estimate):", ""]
+        lines.append(markdown_table(
+            ["experiment", "parameter", "value", "std. error", "95 % interval", "unit"],
+            [[name, k, _num(v.get("value")), _num(v.get("stderr")),
+              "[–, –]" if not v.get("interval95") else f"[{_num(v['interval95'][0])}, {_num(v['interval95'][1])}]",
+              v.get("unit", "")] for name, k, v in held_params]))
     fixed = [r for r in rows if not r["free"]]
     if fixed:
         lines += [f"Fixed: " + ", ".join(f"{r['name']} = {_num(r['value'])} {r['unit']}" for r in fixed), ""]
@@ -196,15 +278,37 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
               "(the `estimation.initial_states` modes apply; per-experiment parameters are estimated with them), as "
               "MATLAB's `compare` does with estimated initial conditions, so one noisy first sample does not offset "
               "the whole free run.", ""]
+    gone = diverged_records(evaluation)
     if mse_by_split:
         lines.append(MseTable.from_mapping(mse_by_split, labels).to_markdown())
+    if gone:
+        kept = {s: split_mse(evaluation, s, include_diverged=False) for s in mse_by_split}
+        listed = "; ".join(f"{s}: {', '.join(v)}" for s, v in gone.items())
+        lines += [f"Diverged free runs (not finite or far outside the measured range) — {listed}. The same table "
+                  "without them:", ""]
+        lines.append(MseTable.from_mapping({f"{s} (without diverged)": v for s, v in kept.items()}, labels).to_markdown())
     per_exp = []
     for split, recs in evaluation.items():
         for name, rec in recs.items():
+            note = "DIVERGED" if rec.get("diverged") else ""
+            if rec.get("note"):
+                note = (note + "; " if note else "") + rec["note"]
             for o, m in rec["metrics"].items():
-                per_exp.append([split, name, labels.get(o, o), _num(m["mse"]), _num(m["nrmse"])])
+                per_exp.append([split, name, labels.get(o, o), _num(m["mse"]), _num(m["nrmse"]),
+                                _num(rec.get("mse_constant", {}).get(o)), rec.get("x0_source", ""), note])
     if per_exp:
-        lines.append(markdown_table(["split", "experiment", "output", "MSE", "NRMSE"], per_exp))
+        lines.append(markdown_table(["split", "experiment", "output", "MSE", "NRMSE", "MSE of training mean",
+                                     "initial state", "note"], per_exp))
+    if diag.baselines:
+        lines += ["Trivial predictors on the training data (pooled over the training records): the training mean "
+                  "of each output and the starting model's free run. A fit must explain at least "
+                  f"{100 * EXPLAINED_MIN:g} % of an output's variance above its noise floor (noise variance from "
+                  "third differences).", ""]
+        lines.append(markdown_table(
+            ["output", "fit MSE", "training-mean MSE", "starting-model MSE", "noise variance", "explained"],
+            [[labels.get(b.output, b.output), _num(b.mse_fit), _num(b.mse_constant), _num(b.mse_start),
+              _num(b.noise_variance), "–" if b.explained is None else f"{100 * b.explained:.1f} %"]
+             for b in diag.baselines]))
     lines += ["## Correlations and identifiability", ""]
     strong = []
     names, corr = parameter_correlation(result)
@@ -221,8 +325,26 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
     else:
         lines += [f"No parameter pair is correlated beyond |ρ| = {CORRELATION_REPORT_THRESHOLD}.", ""]
     near = [(a, b) for a, b, rho in strong if abs(float(rho)) > NEAR_CONFOUNDED_CORRELATION]
-    lines.append(_identifiability_text(result.identifiability.to_dict(), near))
+    own = [pe for e in result.experiments for pe in getattr(e, "parameters", {}).values()]
+    lines.append(_identifiability_text(result.identifiability, list(result.estimates) + own, bool(result.success),
+                                       near))
     return "\n".join(lines) + "\n"
+
+
+def _method_text(result) -> str:
+    method = getattr(result, "uncertainty_method", "gauss_newton")
+    d = dict(getattr(result, "uncertainty_details", {}) or {})
+    text = {"gauss_newton": "Gauss–Newton, σ̂²·(JᵀJ)⁻¹ (assumes white residuals)",
+            "sandwich": "sandwich (heteroscedasticity-robust, assumes uncorrelated residuals)",
+            "hac": "HAC (Newey–West, Bartlett kernel) — robust to serially correlated residuals",
+            "block_bootstrap": "circular block bootstrap of the residuals with refits"}.get(method, method)
+    if method == "hac" and d:
+        text += (f"; lags {d.get('lags')} ({'Andrews AR(1) plug-in' if d.get('bandwidth') == 'andrews_ar1' else 'given'}"
+                 f"{', VAR(1)-prewhitened' if d.get('prewhiten') else ''})")
+    if method == "block_bootstrap" and d:
+        text += (f"; {d.get('converged')} of {d.get('resamples')} resamples converged, block length "
+                 f"{d.get('block_length')}, seed {d.get('seed')}; interval = value ± t·(bootstrap std)")
+    return text
 
 
 #: |correlation| of two estimates above which the report calls the pair nearly confounded even when
@@ -230,17 +352,19 @@ def fit_report_markdown(cfg, model, result, rows, mse_by_split, labels, evaluati
 NEAR_CONFOUNDED_CORRELATION = 0.99
 
 
-def _identifiability_text(ident: dict, near_pairs=()) -> str:
-    if not ident:
-        return "Identifiability: not assessed."
-    parts = [f"Sensitivity (Fisher information) rank {ident.get('rank')} of {ident.get('size', '?')} estimated "
-             f"quantities, condition number {_num(ident.get('condition_number'))}.", ""]
-    for sentence in ident.get("sentences", []):
-        parts.append(f"- {sentence}")
-    for a, b in near_pairs:
-        parts.append(f"- {a} and {b} are nearly confounded (|correlation| > {NEAR_CONFOUNDED_CORRELATION}): the "
-                     f"data fix a combination of them far better than either one; read their intervals, not "
-                     f"their values, or add an experiment that moves them differently")
-    if len(parts) == 2:
-        parts.append("All free parameters are locally identifiable from these data.")
+def _identifiability_text(report, estimates=(), success: bool = True, near_pairs=()) -> str:
+    """The identifiability section: rank (or why it was not assessed) and every finding by name."""
+    from ..estimation.diagnostics import identifiability_lines
+
+    if report is None:
+        return "Identifiability: not assessed.\n"
+    if getattr(report, "assessed", True):
+        head = (f"Sensitivity (Fisher information) rank {report.rank} of {len(report.names)} estimated "
+                f"quantities (parameters and estimated initial states), condition number "
+                f"{_num(report.condition_number)}.")
+    else:
+        head = f"Sensitivity rank of the {len(report.names)} estimated quantities: not assessed."
+    parts = [head, ""]
+    for sentence in identifiability_lines(report, estimates, success, near_pairs, NEAR_CONFOUNDED_CORRELATION):
+        parts.append(f"- {sentence}" if not sentence.startswith("All free parameters") else sentence)
     return "\n".join(parts) + "\n"
