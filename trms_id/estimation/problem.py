@@ -527,19 +527,19 @@ class EstimationProblem:
             if all(sim is not None and np.all(np.isfinite(sim.x)) for sim in sims):
                 nodes = [(sim.x[g.node_samples] / self._x_scale).ravel() for sim, g in zip(sims, self._grids)]
             F, _, ssr = ss.fisher(w_ss, nodes)
-            meat, details = None, {}
-            if umethod in ("sandwich", "hac") and np.isfinite(F).all():
+            unc = unc_gn = analyse(F, ssr, n_res, entries, opts.identifiability_tol, opts.weak_tol)
+            if umethod in ("sandwich", "hac") and unc_gn.report.assessed:
                 meat, details = score_meat(sample_scores(ss, w_ss), umethod, opts.uncertainty.bandwidth,
                                            opts.uncertainty.prewhiten)
-            unc = analyse(F, ssr, n_res, entries, opts.identifiability_tol, opts.weak_tol, meat=meat,
-                          method=umethod if meat is not None else "gauss_newton", details=details)
+                unc = analyse(F, ssr, n_res, entries, opts.identifiability_tol, opts.weak_tol, meat=meat,
+                              method=umethod, details=details)
         except Exception as exc:  # analysis problems are reported, never raised
             log.warning("uncertainty analysis failed: %s", exc)
             message += f"; uncertainty analysis failed: {exc}"
             n = len(entries)
-            unc = Uncertainty(np.full((n, n), np.nan), np.full(n, np.nan), np.zeros(n, bool), math.nan,
-                              n_res - n, not_assessed([x.name for x in entries],
-                                                      f"the analysis failed ({type(exc).__name__}: {exc})"))
+            unc = unc_gn = Uncertainty(np.full((n, n), np.nan), np.full(n, np.nan), np.zeros(n, bool), math.nan,
+                                       n_res - n, not_assessed([x.name for x in entries],
+                                                               f"the analysis failed ({type(exc).__name__}: {exc})"))
         if umethod == "block_bootstrap" and rec.success and unc.report.assessed and all(y is not None for y in y_fit):
             x0_maps = [{st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)}
                        for e in range(len(self.experiments))]
@@ -555,6 +555,7 @@ class EstimationProblem:
         estimates, own = [], {}
         for k, (p, v) in enumerate(zip(self._free_params, theta)):
             se = float(unc.stderr[k]) if unc.identifiable[k] and math.isfinite(unc.stderr[k]) else None
+            se_gn = float(unc_gn.stderr[k]) if unc_gn.identifiable[k] and math.isfinite(unc_gn.stderr[k]) else None
             sym = (float(v - q975 * se), float(v + q975 * se)) if se is not None and math.isfinite(q975) else None
             # The interval is reported clipped to the bounds, and says which bounds it crosses.
             iv, crosses = sym, ()
@@ -568,7 +569,7 @@ class EstimationProblem:
                            and (se is None or abs(v - b) < se)
                            for b in (p.lower, p.upper))
             est = ParameterEstimate(self._theta_labels[k], float(v), float(p.value), p.unit, p.lower, p.upper,
-                                    se, iv, at_bound, sym, crosses)
+                                    se, iv, at_bound, sym, crosses, se_gn)
             if self._theta_owner[k] is None:
                 estimates.append(est)
             else:

@@ -35,6 +35,8 @@ class ParameterEstimate:
     ``stderr``/``interval95`` are ``None`` when the parameter is not identifiable from the data.
     ``interval95`` is clipped to the bounds; ``interval95_symmetric`` is the unclipped
     ``value ± t·stderr`` and ``crosses_bound`` names the bounds it crosses (``"lower"``, ``"upper"``).
+    ``stderr`` comes from the configured covariance method (``EstimationResult.uncertainty_method``);
+    ``stderr_gauss_newton`` is the white-noise one, kept for comparison.
     """
 
     name: str
@@ -48,6 +50,8 @@ class ParameterEstimate:
     at_bound: bool
     interval95_symmetric: tuple[float, float] | None = None
     crosses_bound: tuple[str, ...] = ()
+    #: the Gauss–Newton standard error σ̂·√(JᵀJ)⁻¹ for comparison when another method set ``stderr``
+    stderr_gauss_newton: float | None = None
 
     @property
     def rel_stderr(self) -> float | None:
@@ -62,7 +66,8 @@ class ParameterEstimate:
                 "interval95": None if self.interval95 is None else [_safe(x) for x in self.interval95],
                 "interval95_symmetric": (None if self.interval95_symmetric is None
                                          else [_safe(x) for x in self.interval95_symmetric]),
-                "crosses_bound": list(self.crosses_bound), "at_bound": self.at_bound}
+                "crosses_bound": list(self.crosses_bound), "at_bound": self.at_bound,
+                "stderr_gauss_newton": _safe(self.stderr_gauss_newton)}
 
 
 @dataclass(frozen=True, eq=False)
