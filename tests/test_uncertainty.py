@@ -1,6 +1,5 @@
 """Covariance methods (Gauss–Newton, sandwich, HAC, block bootstrap): scores, coverage on coloured noise, config."""
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -181,5 +180,7 @@ def test_report_names_the_method_and_whiteness_advice(tmp_path, lag_model):
     assert "Standard errors: HAC (Newey–West" in report
     assert "the hac standard errors account for serial correlation" in report
     resolved = yaml.safe_load((tmp_path / "run_hac" / "config.resolved.yaml").read_text())
-    assert resolved["estimation"]["uncertainty"]["method"] == "hac"
-    assert math.isfinite(resolved["estimation"]["uncertainty"].get("bandwidth") or 0.0)
+    assert resolved["estimation"]["uncertainty"] == {"method": "hac", "bandwidth": "auto", "prewhiten": True}
+    # the resolved config runs again as it is
+    assert main(["fit", str(tmp_path / "run_hac" / "config.resolved.yaml"), "--quiet", "--out",
+                 str(tmp_path / "again")]) == 0

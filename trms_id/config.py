@@ -465,7 +465,7 @@ def _parse_uncertainty(v: Any) -> dict:
     out: dict = {"method": method}
     for key in ("bandwidth", "block_length"):
         if key in u:
-            out[key] = None if u[key] == "auto" else _int(u[key], f"{path}.{key}", minimum=0 if key == "bandwidth"
+            out[key] = None if u[key] in ("auto", None) else _int(u[key], f"{path}.{key}", minimum=0 if key == "bandwidth"
                                                           else 1)
     if "prewhiten" in u:
         out["prewhiten"] = _bool(u["prewhiten"], f"{path}.prewhiten")

@@ -122,8 +122,9 @@ class UncertaintyOptions:
             raise EstimationError(str(exc).replace("options.uncertainty", where, 1)) from None
 
     def to_dict(self) -> dict:
+        """The options as a config writes them (``auto`` where the value is chosen from the data)."""
         keys = ("method",) + self.KEYS[self.method]
-        return {k: getattr(self, k) for k in keys}
+        return {k: ("auto" if getattr(self, k) is None else getattr(self, k)) for k in keys}
 
 
 @dataclass(frozen=True)
