@@ -90,9 +90,12 @@ def fit_one(name: str, work: Path) -> dict:
     res = outcome.result
     mse = {split: {exp: {o: m["mse"] for o, m in rec["metrics"].items()} for exp, rec in recs.items()}
            for split, recs in outcome.evaluation.items() if recs}
-    return {"success": bool(outcome.success), "status": res.status, "iterations": res.iterations,
+    return {"success": bool(outcome.success), "fit_status": outcome.status,
+            "problems": list(outcome.diagnostics.problems), "status": res.status, "iterations": res.iterations,
             "wall_time_s": res.wall_time_build + res.wall_time_solve,
-            "parameters": {e.name: {"value": e.value, "stderr": e.stderr, "at_bound": e.at_bound, "unit": e.unit}
+            "uncertainty": res.uncertainty_method,
+            "parameters": {e.name: {"value": e.value, "stderr": e.stderr, "stderr_gauss_newton": e.stderr_gauss_newton,
+                                    "at_bound": e.at_bound, "unit": e.unit}
                            for e in res.estimates},
             "mse": mse, "identifiability": res.identifiability.to_dict(), "outcome": outcome}
 

@@ -147,7 +147,11 @@ def test_emps_noisy_truth_inside_99_percent_interval_and_stderr_matches_finite_d
     s2 = r @ r / (r.size - J.shape[1])
     cov = s2 * np.linalg.inv(J.T @ J)
     for k, name in enumerate(names):
-        assert res.stderr[name] == pytest.approx(math.sqrt(cov[k, k]), rel=0.02), name
+        # the Gauss–Newton formula σ̂²(JᵀJ)⁻¹ is what the finite differences check (the reported stderr is
+        # HAC by default, floored at this value)
+        gn = {e.name: e.stderr_gauss_newton for e in res.estimates}
+        assert gn[name] == pytest.approx(math.sqrt(cov[k, k]), rel=0.02), name
+        assert res.stderr[name] >= gn[name] * (1 - 1e-9), name
 
 
 def test_msd_noise_free_two_experiments_recover_parameters_and_initial_states_exactly(msd):

@@ -425,12 +425,15 @@ def test_trms_id_fit_writes_the_confounded_pair_into_the_run_folder(tmp_path, ca
     cfg = tmp_path / "fit.yaml"
     cfg.write_text(yaml.safe_dump(config))
     run = tmp_path / "run"
-    assert main(["fit", str(cfg), "--quiet", "--out", str(run)]) == 0, capsys.readouterr().err
+    # a rank-deficient fit must not be trusted as it stands: exit 1, status "unreliable" naming the pair
+    assert main(["fit", str(cfg), "--quiet", "--out", str(run)]) == 1, capsys.readouterr().err
     res = json.loads((run / "result.json").read_text())
     sentences = res["identifiability"]["sentences"]
     assert len(sentences) == 1 and "k_fvp" in sentences[0] and "K_w_m" in sentences[0], sentences
     assert "confounded" in sentences[0]
     assert sentences[0] in (run / "report.md").read_text()
+    status = json.loads((run / "status.json").read_text())
+    assert status["status"] == "unreliable" and sentences[0] in status["problems"], status
 
 
 def test_zero_rate_output_and_coriolis_gain_are_reported_not_separable_at_one_rate():

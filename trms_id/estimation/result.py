@@ -278,10 +278,14 @@ class EstimationResult:
                       if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.95]
             for a, b, c in strong:
                 lines.append(f"    - strong correlation {a} / {b}: {c:+.3f}")
-        if diag is not None and diag.warnings:
+        # warnings not already listed under identifiability
+        shown = ("at_bound", "interval_crosses_bound", "poorly_identifiable", "rank_deficient", "not_assessed")
+        rest = [] if diag is None else [f.message for f in diag.findings
+                                        if f.severity == "warning" and f.kind not in shown]
+        if rest:
             lines.append("")
             lines.append("  warnings:")
-            for msg in diag.warnings:
+            for msg in rest:
                 lines.append(f"    - {msg}")
         lines.append("")
         for ex in self.experiments:

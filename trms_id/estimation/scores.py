@@ -18,6 +18,9 @@ import numpy as np
 
 from .shooting import SingleShootingNLP
 
+#: Samples per evaluation of the score sweep (see :func:`sample_scores`).
+CHUNK = 128
+
 
 def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
     """One-sample step ``(acc = [xs; vec S], th, u, y) -> (acc_next, score)`` of an experiment type."""
@@ -67,13 +70,26 @@ def sample_scores(nlp: SingleShootingNLP, w: np.ndarray) -> list[np.ndarray]:
         nx, nw = fns.nx, nlp.nth + free.size
         S0 = np.zeros((nx, nw))
         S0[free, nlp.nth + np.arange(free.size)] = 1.0
-        acc0 = np.concatenate([nlp.x0(w, e), S0.ravel(order="F")])
+        acc = ca.DM(np.concatenate([nlp.x0(w, e), S0.ravel(order="F")]))
         N = g.N
-        run = step.mapaccum("score_sweep", N)
+        # mapaccum over the whole record costs superlinear build time in N (1 s for 1000 samples of a
+        # 2-DOF model); a fixed chunk built once and called N/CHUNK times costs milliseconds. The last
+        # chunk is padded with zeros: the sweep is causal, so padding does not change earlier scores.
+        key_run = (key, "run")
+        if key_run not in cache:
+            cache[key_run] = step.mapaccum("score_sweep", CHUNK)
+        run = cache[key_run]
+        n_pad = -N % CHUNK
         U = np.ascontiguousarray(g.exp.u.T) if g.exp.u.shape[1] else np.zeros((0, N))
-        Y = np.ascontiguousarray(g.exp.y.T)
-        _, sc = run(acc0, ca.repmat(ca.DM(th), 1, N), U, Y)
-        sc = np.asarray(sc, dtype=float).T  # (N, nw)
+        U = np.pad(U, ((0, 0), (0, n_pad)))
+        Y = np.pad(np.ascontiguousarray(g.exp.y.T), ((0, 0), (0, n_pad)))
+        TH = ca.repmat(ca.DM(th), 1, CHUNK)
+        parts = []
+        for k in range(0, N + n_pad, CHUNK):
+            accs, sc = run(acc, TH, U[:, k:k + CHUNK], Y[:, k:k + CHUNK])
+            acc = accs[:, -1]
+            parts.append(np.asarray(sc, dtype=float))
+        sc = np.hstack(parts)[:, :N].T  # (N, nw)
         full = np.zeros((N, nlp.n))
         full[:, :nlp.nth] = sc[:, :nlp.nth]
         o = nlp.offsets[e]

@@ -145,8 +145,9 @@ class Confounding:
     Attributes
     ----------
     parameters : mapping name -> weight
-        The direction in relative coordinates (d log p for parameters, scaled units otherwise),
-        normalised to max |weight| = 1; only involved entries are listed.
+        The direction in naming coordinates (δp/p for parameters; δx/|x| for an initial state well
+        away from zero, δx/scale otherwise — see :func:`natural_size`), normalised to
+        max |weight| = 1; only involved entries are listed.
     singular_value : float
         Its singular value relative to the largest one.
     kind : {"non-identifiable", "poorly identifiable"}
@@ -333,7 +334,8 @@ def analyse(fisher: np.ndarray, ssr: float, n_res: int, entries: Sequence[Entry]
         Relative singular values under which a direction is non-identifiable / poorly identifiable.
     meat : (n, n) array, optional
         Covariance of the summed scores ``Σ_t s_t`` in the same scaled coordinates (``sandwich`` /
-        ``hac``); the covariance is then ``F⁺ meat F⁺ · n_res/(n_res − n)`` instead of ``σ̂² F⁺``.
+        ``hac``); the covariance is then ``F⁺ meat F⁺ · n_res/(n_res − n)`` instead of ``σ̂² F⁺``, with
+        each standard error floored at its Gauss–Newton value (correlations from the sandwich).
     method : str
         Name of the covariance method (recorded in the result).
     details : mapping, optional
@@ -397,6 +399,20 @@ def analyse(fisher: np.ndarray, ssr: float, n_res: int, entries: Sequence[Entry]
         Mr = np.asarray(meat, dtype=float) * np.outer(rel, rel)
         Mn = Mr[np.ix_(idx, idx)] / np.outer(d[idx], d[idx])
         covn = pinv @ Mn @ pinv * (n_res / dof if dof > 0 else math.nan)
+        # Never below the white-noise (Gauss–Newton) standard error: initial states and other
+        # directions informed by a short transient have few effective samples, and there the
+        # kernel estimate is biased low (the high-leverage bias of HC0). Positive serial
+        # correlation — what output-error residuals show — only ever widens the interval.
+        gn = sigma2 * pinv
+        se_r = np.sqrt(np.clip(np.diag(covn), 0.0, None))
+        se_g = np.sqrt(np.clip(np.diag(gn), 0.0, None))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = np.where(np.outer(se_r, se_r) > 0, covn / np.outer(se_r, se_r), 0.0)
+        floor = se_g > se_r
+        se = np.where(floor, se_g, se_r)
+        covn = corr * np.outer(se, se)
+        np.fill_diagonal(covn, se ** 2)
+        details["floored_at_gauss_newton"] = [names[idx[i]] for i in np.where(floor & (se_g > 0))[0]]
     cov_rel = np.full((n, n), np.nan)
     cov_rel[np.ix_(idx, idx)] = covn / np.outer(d[idx], d[idx])
     conv = rel * scale  # physical change per unit of the relative coordinate
