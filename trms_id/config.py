@@ -190,6 +190,8 @@ class EstimationConfig:
     multistart: int = 1
     seed: int = 0
     init_nodes: str = "data"
+    #: physical state ranges {state: {"lower": .., "upper": ..}} added to / overriding the model's
+    state_bounds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -401,7 +403,7 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
 def _parse_estimation(v: Any) -> EstimationConfig:
     e = _mapping(v, "estimation")
     allowed = ("method", "shooting_interval", "integrator", "initial_states", "output_weights", "noise_sigma",
-               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes")
+               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "state_bounds")
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
@@ -444,7 +446,28 @@ def _parse_estimation(v: Any) -> EstimationConfig:
         multistart=_int(e.get("multistart", d.multistart), "estimation.multistart", minimum=1),
         seed=_int(e.get("seed", d.seed), "estimation.seed"),
         init_nodes=_str(e.get("init_nodes", d.init_nodes), "estimation.init_nodes", ("data", "simulation")),
+        state_bounds=_parse_state_bounds(e.get("state_bounds")),
     )
+
+
+def _parse_state_bounds(v: Any) -> dict[str, dict[str, float]]:
+    """``estimation.state_bounds``: {state: {lower: .., upper: ..}}; state names are checked against the model later."""
+    out = {}
+    for state, spec in _mapping(v, "estimation.state_bounds").items():
+        path = f"estimation.state_bounds.{state}"
+        s = _mapping(spec, path)
+        if not s:
+            raise ConfigError(f"{path}: give lower and/or upper")
+        _keys(s, ("lower", "upper"), path)
+        entry = {k: _number(s[k], f"{path}.{k}", allow_inf=True) for k in ("lower", "upper") if k in s}
+        if entry.get("lower") == math.inf:
+            raise ConfigError(f"{path}.lower: +inf leaves no admissible value")
+        if entry.get("upper") == -math.inf:
+            raise ConfigError(f"{path}.upper: -inf leaves no admissible value")
+        if "lower" in entry and "upper" in entry and not entry["lower"] < entry["upper"]:
+            raise ConfigError(f"{path}.lower: lower ({entry['lower']:g}) must be < upper ({entry['upper']:g})")
+        out[state] = entry
+    return out
 
 
 def _parse_report(v: Any, base: Path, name: str) -> ReportConfig:

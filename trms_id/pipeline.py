@@ -216,6 +216,12 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
         bad = [k for k in getattr(cfg.estimation, key) if k not in outputs]
         if bad:
             raise ConfigError(f"estimation.{key}.{bad[0]}: not a measured output (outputs: {', '.join(outputs)})")
+    from .errors import EstimationError
+    from .estimation.options import resolve_state_bounds
+    try:
+        resolve_state_bounds(model, cfg.estimation.state_bounds, "estimation")
+    except EstimationError as exc:
+        raise ConfigError(str(exc)) from None
     loaded = LoadedData()
     for split, sources in cfg.data.splits().items():
         loaded.datasets[split] = []
@@ -245,7 +251,7 @@ def estimation_options(cfg: FitConfig):
                              hessian=e.hessian, output_weights=dict(e.output_weights),
                              noise_sigma=dict(e.noise_sigma), tol=e.tol, max_iter=e.max_iter,
                              linear_solver=e.linear_solver, multistart=e.multistart, seed=e.seed,
-                             init_nodes=e.init_nodes)
+                             init_nodes=e.init_nodes, state_bounds=dict(e.state_bounds))
 
 
 @dataclass
@@ -407,7 +413,8 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
                        **({"noise_sigma": dict(e.noise_sigma)} if e.noise_sigma else {}),
                        "hessian": e.hessian, "tol": e.tol, "max_iter": e.max_iter,
                        "linear_solver": e.linear_solver, "multistart": e.multistart, "seed": e.seed,
-                       "init_nodes": e.init_nodes},
+                       "init_nodes": e.init_nodes,
+                       **({"state_bounds": {k: dict(v) for k, v in e.state_bounds.items()}} if e.state_bounds else {})},
     }
 
 

@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..errors import EstimationError, ModelError
 from ..integrators import IntegratorOptions
 
@@ -65,6 +67,12 @@ class EstimationOptions:
     bound_tol : float
         Relative distance to a bound under which a fitted parameter is flagged ``at_bound`` (when it has
         a standard error, it must also lie closer to the bound than one standard error).
+    state_bounds : mapping state -> {"lower": float, "upper": float}
+        Physical state ranges (model units) overriding or adding to the model's own
+        (``ModelBuilder.state(..., lower=, upper=)``): a tank level >= 0, a lag state within its
+        input range. Honoured at every shooting node (node-variable bounds in multiple shooting,
+        inequality constraints on the simulated nodes in single shooting) and by the estimated
+        initial states; start values outside are projected into the range (logged).
     ipopt_options : mapping
         Extra IPOPT options (names without the ``ipopt.`` prefix), passed through unchanged.
     """
@@ -86,6 +94,7 @@ class EstimationOptions:
     identifiability_tol: float = 1e-6
     weak_tol: float = 1e-3
     bound_tol: float = 1e-4
+    state_bounds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -127,6 +136,7 @@ class EstimationOptions:
                 clean[str(k)] = float(v)
             # Plain dict copies (not MappingProxyType) so that options pickle to worker processes.
             object.__setattr__(self, name, clean)
+        object.__setattr__(self, "state_bounds", _clean_state_bounds(self.state_bounds, fail))
         if not isinstance(self.ipopt_options, Mapping):
             fail("ipopt_options", "must be a mapping of IPOPT option names to values")
         object.__setattr__(self, "ipopt_options", dict(self.ipopt_options))
@@ -158,6 +168,55 @@ class EstimationOptions:
             if isinstance(v, IntegratorOptions):
                 v = dataclasses.asdict(v)
             elif isinstance(v, Mapping):
-                v = dict(v)
+                v = {k: dict(x) if isinstance(x, Mapping) else x for k, x in v.items()}
             out[f.name] = v
         return out
+
+
+def _clean_state_bounds(spec: Any, fail) -> dict[str, dict[str, float]]:
+    """Plain-dict copy of ``state_bounds`` with every entry checked (numbers, not NaN, lower < upper)."""
+    if not isinstance(spec, Mapping):
+        fail("state_bounds", "must be a mapping state name -> {lower: ..., upper: ...}")
+    out: dict[str, dict[str, float]] = {}
+    for state, entry in spec.items():
+        where = f"state_bounds.{state}"
+        if not isinstance(entry, Mapping) or not entry:
+            fail(where, f"must be a mapping with lower and/or upper, got {entry!r}")
+        clean = {}
+        for key, v in entry.items():
+            if key not in ("lower", "upper"):
+                fail(f"{where}.{key}", "unknown key (allowed: lower, upper)")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+                fail(f"{where}.{key}", f"must be a number, got {v!r}")
+            v = float(v)
+            # -inf as a lower (+inf as an upper) bound means "unbounded"; the other infinity is nonsense.
+            if (key == "lower" and v == math.inf) or (key == "upper" and v == -math.inf):
+                fail(f"{where}.{key}", f"{v!r} leaves no admissible value")
+            clean[key] = v
+        if "lower" in clean and "upper" in clean and not clean["lower"] < clean["upper"]:
+            fail(f"{where}.lower", f"lower ({clean['lower']:g}) must be < upper ({clean['upper']:g})")
+        out[str(state)] = clean
+    return out
+
+
+def resolve_state_bounds(model, state_bounds: Mapping[str, Mapping[str, float]],
+                         where: str = "options") -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) arrays over ``model.state_names``: the model's bounds overridden by ``state_bounds``.
+
+    Raises :class:`EstimationError` naming ``<where>.state_bounds.<state>[.<field>]`` for an unknown
+    state or an empty range after merging.
+    """
+    lower, upper = model.state_bounds
+    lower, upper = lower.copy(), upper.copy()
+    for state, entry in state_bounds.items():
+        if state not in model.state_names:
+            raise EstimationError(f"{where}.state_bounds.{state}: model {model.name} has no state {state!r} "
+                                  f"(states: {', '.join(model.state_names)})")
+        i = model.state_names.index(state)
+        lower[i] = entry.get("lower", lower[i])
+        upper[i] = entry.get("upper", upper[i])
+        if not lower[i] < upper[i]:
+            field_name = "lower" if "lower" in entry else "upper"
+            raise EstimationError(f"{where}.state_bounds.{state}.{field_name}: the range [{lower[i]:g}, "
+                                  f"{upper[i]:g}] is empty (model bounds merged with the config)")
+    return lower, upper

@@ -19,7 +19,7 @@ from ..simulation import simulate_states
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
-from .options import EstimationOptions
+from .options import EstimationOptions, resolve_state_bounds
 from .progress import IterationInfo, IterationRecorder
 from .result import EstimationResult, ExperimentFit, ParameterEstimate, StartRecord
 from .shooting import ExperimentGrid, MultipleShootingNLP, SingleShootingNLP
@@ -200,20 +200,29 @@ class EstimationProblem:
         return direct, rates
 
     def _x0_guess(self, exp: Experiment) -> np.ndarray:
-        """Initial state: given values, else (``init_nodes="data"``) the first measured sample, else defaults."""
+        """Initial state: given values, else (``init_nodes="data"``) the first measured sample, else defaults.
+
+        Projected into the state bounds (a noisy first sample of a level at 0 may read -1 mm).
+        """
         m = self.model
         x0 = exp.initial_state(m)
-        if self.options.init_nodes != "data":
-            return x0
-        free = set(exp.free_states(m))
-        direct, rates = self._measured_states(exp)
-        for i, j, a_, b_ in direct:
-            if m.state_names[i] in free and m.state_names[i] not in exp.x0:
-                x0[i] = (exp.y[0, j] - b_) / a_
-        for d, j, a_ in rates:
-            if m.state_names[d] in free and m.state_names[d] not in exp.x0:
-                x0[d] = self._rate(exp, j)[0] / a_
-        return x0
+        if self.options.init_nodes == "data":
+            free = set(exp.free_states(m))
+            direct, rates = self._measured_states(exp)
+            for i, j, a_, b_ in direct:
+                if m.state_names[i] in free and m.state_names[i] not in exp.x0:
+                    x0[i] = (exp.y[0, j] - b_) / a_
+            for d, j, a_ in rates:
+                if m.state_names[d] in free and m.state_names[d] not in exp.x0:
+                    x0[d] = self._rate(exp, j)[0] / a_
+        clipped = np.clip(x0, self._x_lower, self._x_upper)
+        for i in np.flatnonzero(clipped != x0):
+            name = m.state_names[i]
+            how = "estimated, start" if name in exp.free_states(m) else "fixed"
+            log.warning("experiment %s: initial %s (%s) = %g lies outside the state bounds [%g, %g]; "
+                        "projected to %g", exp.name, name, how, x0[i], self._x_lower[i], self._x_upper[i],
+                        clipped[i])
+        return clipped
 
     def _rate(self, exp: Experiment, column: int) -> np.ndarray:
         """Rate of a measured output for node initialisation (see :func:`smoothed_rate`)."""
@@ -238,6 +247,12 @@ class EstimationProblem:
                 X[:, i] = (exp.y[:, j] - b_) / a_
             for d, j, a_ in rates:
                 X[:, d] = self._rate(exp, j) / a_
+        outside = (X < self._x_lower) | (X > self._x_upper)
+        if outside.any():
+            cols = np.flatnonzero(outside.any(axis=0))
+            log.info("experiment %s: node guesses of %s outside their state bounds (%d samples) projected "
+                     "into them", exp.name, ", ".join(self.model.state_names[i] for i in cols), int(outside.sum()))
+            X = np.clip(X, self._x_lower, self._x_upper)
         return X
 
     def build(self) -> None:
@@ -261,6 +276,7 @@ class EstimationProblem:
         # Free parameters enter the NLP as value/typical (see Parameter.typical): O(1) variables.
         self._typical = np.array([p.typical for p in self._free_params])
         self._weights_by_output = self._weights()
+        self._x_lower, self._x_upper = resolve_state_bounds(m, opts.state_bounds)
         self._x0_guesses = [self._x0_guess(exp) for exp in self.experiments]
         self._trajectories = [self._trajectory(exp, P.values, x0)
                               for exp, x0 in zip(self.experiments, self._x0_guesses)]
@@ -332,9 +348,12 @@ class EstimationProblem:
                 p_full[i] = v
         return p_full
 
-    def _single_shooting(self, hessian: str, exact_fallback: bool = False) -> SingleShootingNLP:
+    def _single_shooting(self, hessian: str, exact_fallback: bool = False,
+                         bounds: bool = True) -> SingleShootingNLP:
         x0s = [x0 / self._x_scale for x0 in self._x0_guesses]
-        return SingleShootingNLP(self._grids, len(self._free), hessian, x0s, self._x0_free_idx, exact_fallback)
+        lo, hi = (self._x_lower / self._x_scale, self._x_upper / self._x_scale) if bounds else (None, None)
+        return SingleShootingNLP(self._grids, len(self._free), hessian, x0s, self._x0_free_idx, exact_fallback,
+                                 lo, hi)
 
     # --- start points -------------------------------------------------------------------------------
     def _starts(self) -> list[np.ndarray]:
@@ -366,6 +385,7 @@ class EstimationProblem:
         ubw[:nth] = [p.upper / t for p, t in zip(self._free_params, self._typical)]
         w0 = np.zeros(nlp.n)
         w0[:nth] = th_s
+        lo_s, hi_s = self._x_lower / self._x_scale, self._x_upper / self._x_scale
         if isinstance(nlp, MultipleShootingNLP):
             for e, (exp, g) in enumerate(zip(self.experiments, self._grids)):
                 X = (self._trajectories[e] if first else
@@ -376,12 +396,17 @@ class EstimationProblem:
                 nodes[0, fixed] = x0s[fixed]
                 o = nlp.node_offset[e]
                 w0[o:o + nodes.size] = nodes.ravel()
+                # physical state bounds at every node (column-major nx×K: state fastest)
+                lbw[o:o + nodes.size] = np.tile(lo_s, g.K)
+                ubw[o:o + nodes.size] = np.tile(hi_s, g.K)
                 lbw[o + fixed] = x0s[fixed]
                 ubw[o + fixed] = x0s[fixed]
         else:
             for e in range(len(self.experiments)):
                 o, idx = nlp.offsets[e], self._x0_free_idx[e]
                 w0[o:o + idx.size] = (self._x0_guesses[e] / self._x_scale)[idx]
+                lbw[o:o + idx.size] = lo_s[idx]
+                ubw[o:o + idx.size] = hi_s[idx]
         # IPOPT needs a start inside the bounds; a guess exactly on a bound is pushed in by IPOPT.
         return np.clip(w0, lbw, ubw), lbw, ubw
 
@@ -407,7 +432,8 @@ class EstimationProblem:
             nlp.interrupted = None
             ts = time.perf_counter()
             try:
-                sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+                lbg, ubg = nlp.constraint_bounds()
+                sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
                 st = solver.stats()
                 w = np.asarray(sol["x"], dtype=float).ravel()
                 status = str(st.get("return_status", "unknown"))
@@ -510,7 +536,7 @@ class EstimationProblem:
         n_res = nlp.n_res
         try:
             if self._ss_analysis is None:
-                self._ss_analysis = self._single_shooting("gauss-newton")
+                self._ss_analysis = self._single_shooting("gauss-newton", bounds=False)
             ss = self._ss_analysis
             w_ss = np.concatenate([theta / self._typical] + [x0s[e][self._x0_free_idx[e]]
                                                              for e in range(len(self.experiments))])

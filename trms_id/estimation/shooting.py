@@ -176,6 +176,10 @@ class LeastSquaresNLP:
     def _jacobian(self, out: np.ndarray) -> None:
         raise NotImplementedError
 
+    def constraint_bounds(self) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """(lbg, ubg) of the constraints: equalities (continuity gaps) unless a subclass says otherwise."""
+        return 0.0, 0.0
+
     # --- Hessian choice ------------------------------------------------------------------------
     def reset_hessian(self) -> None:
         """Back to the configured Hessian (called at every start)."""
@@ -436,17 +440,24 @@ class MultipleShootingNLP(LeastSquaresNLP):
 
 
 class SingleShootingNLP(LeastSquaresNLP):
-    """Variables ``w = [th; free x0 entries of experiment 1 (scaled); ...]``; no constraints.
+    """Variables ``w = [th; free x0 entries of experiment 1 (scaled); ...]``.
 
     Derivatives chain the per-interval sensitivities ``A_k`` (condensing the multiple-shooting
     structure): ``S_{k+1} = A_k [S_k; P]`` with ``S_k = d xs_k / d w_e``. The exact Hessian uses
     the adjoint recursion ``mu_{k-1} = dphi_k/dxs_k + A_k,x^T mu_k`` so that it is the sum of the
     same local Lagrangian Hessians as in multiple shooting.
+
+    With ``state_lower``/``state_upper`` (scaled, ±inf where unbounded) the simulated node states
+    ``xs_k[b]`` (k ≥ 1, b a bounded state) are inequality constraints — the single-shooting form of
+    the node bounds of multiple shooting. Their Jacobian rows are rows of ``S_k``; their
+    multipliers enter the exact Hessian through the same adjoint recursion (``mu_{k-1} +=
+    lam_k``), Gauss-Newton ignores their curvature as it ignores the gaps' in multiple shooting.
     """
 
     def __init__(self, grids: Sequence[ExperimentGrid], nth: int, hessian: str,
                  x0_scaled: Sequence[np.ndarray], free_index: Sequence[Sequence[int]],
-                 exact_fallback: bool = True) -> None:
+                 exact_fallback: bool = True, state_lower: np.ndarray | None = None,
+                 state_upper: np.ndarray | None = None) -> None:
         super().__init__(hessian, exact_fallback)
         self.grids = list(grids)
         self.nth = nth
@@ -459,25 +470,51 @@ class SingleShootingNLP(LeastSquaresNLP):
         for f in self.free_index:
             self.offsets.append(n)
             n += f.size
-        self.n, self.m = n, 0
-        self.jac_sparsity = ca.Sparsity(0, n)
+        lo = np.full(self.nx, -np.inf) if state_lower is None else np.asarray(state_lower, dtype=float)
+        hi = np.full(self.nx, np.inf) if state_upper is None else np.asarray(state_upper, dtype=float)
+        self.bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        nb = self.bounded.size
+        # constraint rows: experiment-major, then node k = 1..K-1, then bounded state
+        self.con_offset, m = [], 0
+        rows, cols = [], []
+        for e, g in enumerate(self.grids):
+            self.con_offset.append(m)
+            nk = (g.K - 1) * nb
+            wcols = np.concatenate([np.arange(nth), self.offsets[e] + np.arange(self.free_index[e].size)])
+            r, c = np.meshgrid(m + np.arange(nk), wcols, indexing="ij")
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            m += nk
+        self.n, self.m = n, m
+        self._lbg = np.tile(lo[self.bounded], m // nb) if nb else np.zeros(0)
+        self._ubg = np.tile(hi[self.bounded], m // nb) if nb else np.zeros(0)
+        if m:
+            self.jac_sparsity, self._jac_pos = ccs_positions(m, n, np.concatenate(rows), np.concatenate(cols))
+        else:
+            self.jac_sparsity, self._jac_pos = ca.Sparsity(0, n), np.zeros(0, np.int64)
         self.hess_sparsity = ca.Sparsity.upper(n)
         self._triu = triu_pairs(n)
         self._nodes: list[np.ndarray] = []
 
+    def constraint_bounds(self):
+        return self._lbg, self._ubg
+
     def symbolic(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
-        """Reference MX NLP ``(w, f, g, r)`` (g empty) for verifying derivatives."""
+        """Reference MX NLP ``(w, f, g, r)`` (g: the bounded node states) for verifying derivatives."""
         w = ca.MX.sym("w", self.n)
         th = w[:self.nth]
-        rs = []
+        rs, gs = [], []
         for e, g in enumerate(self.grids):
             x0 = ca.MX(ca.DM(self.x0_base[e]))
             o = self.offsets[e]
             for k, i in enumerate(self.free_index[e]):
                 x0[int(i)] = w[o + k]
-            rs.append(g.symbolic(x0, th, chained=True)[1])
+            xf, r = g.symbolic(x0, th, chained=True)
+            rs.append(r)
+            if self.bounded.size and g.K > 1:
+                gs.append(ca.vec(xf[self.bounded.tolist(), :g.K - 1]))
         r = ca.vertcat(*rs)
-        return w, 0.5 * ca.sumsqr(r) / self.n_res, ca.MX(0, 1), r
+        return w, 0.5 * ca.sumsqr(r) / self.n_res, ca.vertcat(*gs) if gs else ca.MX(0, 1), r
 
     def x0(self, w: np.ndarray, e: int) -> np.ndarray:
         """(nx,) scaled initial state of experiment e."""
@@ -490,11 +527,16 @@ class SingleShootingNLP(LeastSquaresNLP):
         th = w[:self.nth]
         phi = 0.0
         self._nodes = []
+        g_out = np.empty(self.m)
+        nb = self.bounded.size
         for e, g in enumerate(self.grids):
             xs, ph = g.chain()(self.x0(w, e), th)
             self._nodes.append(xs.copy())
             phi += float(ph[0])
-        return phi / self.n_res, np.zeros(0)
+            if nb:
+                o = self.con_offset[e]
+                g_out[o:o + (g.K - 1) * nb] = xs.reshape(g.K, self.nx)[1:, self.bounded].ravel()
+        return phi / self.n_res, g_out
 
     def _sensitivities(self, w, nodes=None):
         """Per experiment: nodes, S stack (K, nx, nw_e), GN outputs."""
@@ -557,27 +599,40 @@ class SingleShootingNLP(LeastSquaresNLP):
         return {"grad": grad / self.n_res, "H": H, "sens": sens}
 
     def _jacobian(self, out):
-        pass
+        nb = self.bounded.size
+        if not nb:
+            return
+        vals = []
+        for e, s in enumerate(self._der["sens"]):
+            # rows xs_k[b] for k >= 1: S[k][b, :] (dense over theta and this experiment's x0 entries)
+            vals.append(s["S"][1:, self.bounded, :].reshape(-1))
+        out[self._jac_pos] = np.concatenate(vals)
 
     def _hessian(self, w, lam_f, lam_g, out):
         d = self.derivatives(w)
+        sigma = lam_f / self.n_res
         if not self.use_exact:
-            H = d["H"]
+            H = d["H"] * sigma
         else:
             th = w[:self.nth]
-            nx = self.nx
+            nx, nb = self.nx, self.bounded.size
             blocks = []
             for e, (g, s) in enumerate(zip(self.grids, d["sens"])):
                 K = g.K
-                gx = s["gx"].reshape(K, nx)
+                # adjoint of the node states: objective (weighted by sigma) plus the multipliers of the
+                # node-state bound constraints, which act on xs_k like an extra node gradient
+                gx = sigma * s["gx"].reshape(K, nx)
+                if nb:
+                    o = self.con_offset[e]
+                    gx[1:, self.bounded] += lam_g[o:o + (K - 1) * nb].reshape(K - 1, nb)
                 mu = np.zeros((K, nx))
                 for k in range(K - 1, 0, -1):
                     mu[k - 1] = gx[k] + s["A3"][k][:nx] @ mu[k]
-                hxx, hxt, htt = g.function("exact")(s["xs"], th, mu.ravel(), 1.0)
+                hxx, hxt, htt = g.function("exact")(s["xs"], th, mu.ravel(), sigma)
                 blocks.append((hxx.copy(), hxt.copy(), htt.copy()))
             H, _ = self._condense(d["sens"], blocks)
         r, c = self._triu
-        out[:] = H[r, c] * (lam_f / self.n_res)
+        out[:] = H[r, c]
 
     def fisher(self, w: np.ndarray, nodes: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         """Unnormalised Gauss-Newton matrix J^T J, gradient J^T r and SSR = |r|^2 at w (scaled variables).
