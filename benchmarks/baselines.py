@@ -172,6 +172,13 @@ class PeerProblem:
         ``ode(x, u, p) -> xdot`` with p the full parameter vector in ``param_names`` order (CasADi peer).
     param_names : sequence of str
         Order of the full parameter vector of ``ode``.
+    output : casadi.Function, optional
+        ``out(x, u, p) -> y`` (all model outputs); then ``output_index`` indexes y, not the state.
+        Without it the measured outputs are states (both models of the performance benchmark).
+    x0_free : sequence of int
+        State indices whose initial value every experiment estimates (start: ``PeerExperiment.x0``).
+    x0_scale : (nx,) array, optional
+        Scale of the estimated initial states (the optimisers see x0/scale); default 1.
     """
 
     experiments: Sequence[PeerExperiment]
@@ -187,12 +194,61 @@ class PeerProblem:
     rhs_kwargs: Callable[[Mapping[str, float]], dict] | None
     ode: ca.Function
     param_names: Sequence[str]
+    output: ca.Function | None = None
+    x0_free: Sequence[int] = ()
+    x0_scale: np.ndarray | None = None
 
     def params(self, values: np.ndarray) -> dict[str, float]:
         """Full parameter dict with the free entries set to ``values`` (physical units)."""
         out = dict(self.fixed)
         out.update({k: float(v) for k, v in zip(self.free, values)})
         return out
+
+    def vector(self, p: Mapping[str, float]) -> np.ndarray:
+        """Full parameter vector in ``param_names`` order."""
+        return np.array([p[n] for n in self.param_names], dtype=float)
+
+    def x_scale(self) -> np.ndarray:
+        nx = self.ode.size1_in(0)
+        return np.ones(nx) if self.x0_scale is None else np.asarray(self.x0_scale, dtype=float)
+
+    def split(self, w: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """(free parameter values, per-experiment initial states) from the scaled optimiser vector."""
+        nth = len(self.free)
+        values = w[:nth] * np.asarray(self.typical, dtype=float)
+        x0s, k, nf, scale = [], nth, len(self.x0_free), self.x_scale()
+        for exp in self.experiments:
+            x0 = np.array(exp.x0, dtype=float)
+            x0[list(self.x0_free)] = w[k:k + nf] * scale[list(self.x0_free)]
+            x0s.append(x0)
+            k += nf
+        return values, x0s
+
+    def initial_vector(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(start, lower, upper) of the scaled optimiser vector: parameters, then free x0 entries."""
+        typ = np.asarray(self.typical, dtype=float)
+        idx = list(self.x0_free)
+        scale = self.x_scale()[idx]
+        x0 = [np.asarray(e.x0, dtype=float)[idx] / scale for e in self.experiments]
+        n0 = len(idx) * len(self.experiments)
+        start = np.concatenate([np.asarray(self.start) / typ] + x0)
+        lower = np.concatenate([np.asarray(self.lower) / typ, np.full(n0, -np.inf)])
+        upper = np.concatenate([np.asarray(self.upper) / typ, np.full(n0, np.inf)])
+        return start, lower, upper
+
+
+def casadi_rhs(problem: "PeerProblem") -> Callable[..., np.ndarray]:
+    """A NumPy-callable right-hand side ``rhs(x, u, p_dict)`` evaluating ``problem.ode`` numerically.
+
+    For user models there is no hand-written NumPy model; a SciPy user would wrap the CasADi
+    expression like this (one CasADi call per right-hand-side evaluation, ≈ 10 µs).
+    """
+    f = problem.ode
+
+    def rhs(x, u, p, vector=None):
+        pv = problem.vector(p) if vector is None else vector
+        return np.asarray(f(x, u, pv)).ravel()
+    return rhs
 
 
 @dataclass
@@ -211,23 +267,38 @@ class PeerResult:
 # --- SciPy baseline -------------------------------------------------------------------------------
 
 def _simulate_ivp(problem: PeerProblem, exp: PeerExperiment, p: Mapping[str, float], rtol: float,
-                  atol: float, method: str) -> np.ndarray:
+                  atol: float, method: str, x0: np.ndarray | None = None) -> np.ndarray:
     """States at the sample times, (N, nx), by one adaptive solve_ivp call with ZOH inputs."""
     t = exp.t
     u = exp.u
     t0, dt = float(t[0]), float(t[1] - t[0])
     last = t.size - 1
     extra = problem.rhs_kwargs(p) if problem.rhs_kwargs is not None else {}
+    x_init = exp.x0 if x0 is None else x0
 
     def fun(tt, x):
         # Zero-order hold: u[k] holds on [t_k, t_{k+1}); the small shift keeps a sample instant on its own sample.
         k = min(int((tt - t0) / dt + 1e-9), last)
         return problem.rhs(x, u[k], p, **extra)
 
-    sol = solve_ivp(fun, (t0, float(t[-1])), exp.x0, method=method, t_eval=t, rtol=rtol, atol=atol)
+    try:
+        sol = solve_ivp(fun, (t0, float(t[-1])), x_init, method=method, t_eval=t, rtol=rtol, atol=atol)
+    except (ValueError, OverflowError, FloatingPointError):
+        return np.full((t.size, x_init.size), np.nan)
     if not sol.success or sol.y.shape[1] != t.size:
-        return np.full((t.size, exp.x0.size), np.nan)
+        return np.full((t.size, x_init.size), np.nan)
     return sol.y.T
+
+
+def _measure(problem: PeerProblem, exp: PeerExperiment, X: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+    """Measured outputs (N, ny) of a state trajectory X (N, nx)."""
+    idx = list(problem.output_index)
+    if problem.output is None:
+        return X[:, idx]
+    n = X.shape[0]
+    U = exp.u.T if exp.u.size else np.zeros((0, n))
+    Y = np.asarray(problem.output.map(n)(X.T, U, np.tile(problem.vector(p)[:, None], (1, n))))
+    return Y[idx].T
 
 
 def scipy_pilot(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, method: str = "RK45") -> float:
@@ -240,7 +311,8 @@ def scipy_pilot(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9,
 
 
 def scipy_fit(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, method: str = "RK45",
-              max_nfev: int | None = None, tol: float = 1e-8, diff_step: float | None = None) -> PeerResult:
+              max_nfev: int | None = None, tol: float = 1e-8, diff_step: float | None = None,
+              restarts: int = 0, time_limit: float | None = None) -> PeerResult:
     """Fit with ``scipy.optimize.least_squares`` over ``solve_ivp`` single-shooting simulations.
 
     Parameters
@@ -251,41 +323,65 @@ def scipy_fit(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, m
     method : str
         solve_ivp method.
     max_nfev : int, optional
-        least_squares evaluation limit (its default otherwise).
+        least_squares evaluation limit per call (its default otherwise).
     tol : float
         ``ftol = xtol = gtol`` of least_squares.
     diff_step : float, optional
         Relative finite-difference step; default ``sqrt(rtol)``. SciPy's own default (≈ 1.5e-8) is far below
         the integration error of an adaptive solver, so its Jacobian would be dominated by solver noise
         (a first trial stopped after 4 iterations at 50 % parameter error).
+    restarts : int
+        "Run to convergence": ``least_squares`` stops on ``xtol`` when its trust region has shrunk around
+        a noisy finite-difference Jacobian, often far from the optimum (66 % parameter error on the
+        30 s TRMS case). Restart it from where it stopped, with a fresh trust region, up to ``restarts``
+        times while the cost still falls by more than 1e-9 relative.
+    time_limit : float, optional
+        Seconds; no further restart begins after it (a running call is not interrupted).
     """
     t0 = time.perf_counter()
-    scale = np.asarray(problem.typical, dtype=float)
     out_idx = list(problem.output_index)
     inv_sigma = 1.0 / np.asarray(problem.sigma, dtype=float)
     counter = {"sim": 0}
 
-    def residuals(theta):
-        p = problem.params(theta * scale)
+    def residuals(w):
+        values, x0s = problem.split(w)
+        p = problem.params(values)
         res = []
-        for exp in problem.experiments:
+        for exp, x0 in zip(problem.experiments, x0s):
             counter["sim"] += 1
-            x = _simulate_ivp(problem, exp, p, rtol, atol, method)
-            r = (x[:, out_idx] - exp.y) * inv_sigma
+            x = _simulate_ivp(problem, exp, p, rtol, atol, method, x0)
+            r = (_measure(problem, exp, x, p) - exp.y) * inv_sigma if np.all(np.isfinite(x)) else \
+                np.full(exp.y.shape, np.nan)
             # A failed simulation becomes a large finite residual so the trust region shrinks.
             res.append(np.where(np.isfinite(r), r, 1e6).ravel())
         return np.concatenate(res)
 
+    w0, lo, hi = problem.initial_vector()
+    w0 = np.clip(w0, lo, hi)
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
-    sol = least_squares(residuals, problem.start / scale, bounds=(problem.lower / scale, problem.upper / scale),
-                        method="trf", jac="2-point", x_scale=1.0, ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev,
-                        diff_step=np.sqrt(rtol) if diff_step is None else diff_step)
+    calls, nfev, njev, costs = 0, 0, 0, []
+    sol = None
+    while True:
+        sol = least_squares(residuals, w0, bounds=(lo, hi), method="trf", jac="2-point", x_scale=1.0, ftol=tol,
+                            xtol=tol, gtol=tol, max_nfev=max_nfev,
+                            diff_step=np.sqrt(rtol) if diff_step is None else diff_step)
+        calls += 1
+        nfev += int(sol.nfev)
+        njev += int(sol.njev or 0)
+        improved = not costs or sol.cost < costs[-1] * (1 - 1e-9)
+        costs.append(float(sol.cost))
+        if not improved or calls > restarts or sol.status == 0 or \
+                (time_limit is not None and time.perf_counter() - t1 > time_limit):
+            break
+        w0 = sol.x
     solve = time.perf_counter() - t1
-    values = {k: float(v) for k, v in zip(problem.free, sol.x * scale)}
-    return PeerResult(bool(sol.success), str(sol.message), int(sol.njev or 0), build, solve, values,
-                      {"nfev": int(sol.nfev), "njev": int(sol.njev or 0), "simulations": counter["sim"],
-                       "cost": float(sol.cost), "status": int(sol.status)})
+    values, x0s = problem.split(sol.x)
+    return PeerResult(bool(sol.success), str(sol.message), njev, build, solve,
+                      {k: float(v) for k, v in zip(problem.free, values)},
+                      {"nfev": nfev, "njev": njev, "simulations": counter["sim"], "cost": float(sol.cost),
+                       "status": int(sol.status), "calls": calls, "costs": costs,
+                       "x0": [x.tolist() for x in x0s]})
 
 
 # --- CasADi single-shooting peer (docs/examples/python/sysid.py) -------------------------------------
@@ -325,7 +421,10 @@ def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = Fals
         X = one_step(X, controls, params)
     one_sample = ca.Function("one_sample", [states, controls, params], [X])
 
-    theta = ca.MX.sym("theta", len(problem.free))  # scaled free parameters, value/typical
+    nth = len(problem.free)
+    idx0 = list(problem.x0_free)
+    nw = nth + len(idx0) * len(exps)
+    theta = ca.MX.sym("theta", nw)  # scaled free parameters (value/typical), then free x0 entries (x0/scale)
     entries = []
     free_pos = {k: i for i, k in enumerate(problem.free)}
     for name in problem.param_names:
@@ -337,13 +436,21 @@ def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = Fals
     pvec = ca.vertcat(*entries)
     out_idx = list(problem.output_index)
     inv_sigma = ca.DM(1.0 / np.asarray(problem.sigma, dtype=float))
+    xscale = problem.x_scale()
     errs = []
-    for exp in exps:
+    for k_exp, exp in enumerate(exps):
         n = exp.t.size
+        x0 = ca.MX(ca.DM(exp.x0))
+        for j, i in enumerate(idx0):
+            x0[i] = theta[nth + k_exp * len(idx0) + j] * float(xscale[i])
         all_samples = one_sample.mapaccum("all_samples", n - 1)
-        Xs = all_samples(ca.DM(exp.x0), ca.DM(exp.u[:-1].T), ca.repmat(pvec, 1, n - 1))
-        Xall = ca.horzcat(ca.DM(exp.x0), Xs)
-        Ymod = Xall[out_idx, :]
+        U = ca.DM(exp.u.T) if exp.u.size else ca.DM(0, n)
+        Xs = all_samples(x0, U[:, :n - 1], ca.repmat(pvec, 1, n - 1))
+        Xall = ca.horzcat(x0, Xs)
+        if problem.output is None:
+            Ymod = Xall[out_idx, :]
+        else:
+            Ymod = problem.output.map(n)(Xall, U, ca.repmat(pvec, 1, n))[out_idx, :]
         e = (Ymod - ca.DM(exp.y.T)) * ca.repmat(inv_sigma, 1, n)
         errs.append(ca.vec(e))
     e = ca.vertcat(*errs)
@@ -358,12 +465,13 @@ def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = Fals
             "ipopt.tol": tol, "ipopt.max_iter": max_iter, "ipopt.linear_solver": linear_solver, **jit_opts}
     solver = ca.nlpsol("solver", "ipopt", nlp, opts)
     build = time.perf_counter() - t0
-    scale = np.asarray(problem.typical, dtype=float)
+    w0, lo, hi = problem.initial_vector()
     t1 = time.perf_counter()
-    sol = solver(x0=problem.start / scale, lbx=problem.lower / scale, ubx=problem.upper / scale)
+    sol = solver(x0=np.clip(w0, lo, hi), lbx=lo, ubx=hi)
     solve = time.perf_counter() - t1
     stats = solver.stats()
-    values = {k: float(v) for k, v in zip(problem.free, np.asarray(sol["x"]).ravel() * scale)}
+    values, x0s = problem.split(np.asarray(sol["x"]).ravel())
     return PeerResult(bool(stats.get("success", False)), str(stats.get("return_status", "")),
-                      int(stats.get("iter_count", 0)), build, solve, values,
-                      {"cost": float(sol["f"]), "jit": jit, "substeps": substeps})
+                      int(stats.get("iter_count", 0)), build, solve,
+                      {k: float(v) for k, v in zip(problem.free, values)},
+                      {"cost": float(sol["f"]), "jit": jit, "substeps": substeps, "x0": [x.tolist() for x in x0s]})

@@ -222,16 +222,25 @@ def test_gauss_newton_stall_on_coulomb_friction_switches_to_the_exact_hessian(em
     # neglected constraint curvature makes pure Gauss-Newton cycle between two iterates.
     exp = _emps_short(emps)
     guess = emps.parameters.with_values({"M": 85.0, "Fv": 190.0, "Fc": 22.0, "offset": 1.0})
-    pure = estimate(emps, exp, guess, EstimationOptions(exact_fallback=False, max_iter=40))
+    pure = estimate(emps, exp, guess, EstimationOptions(exact_fallback=False, max_iter=40, fallback=False))
     hybrid = estimate(emps, exp, guess)
     exact = estimate(emps, exp, guess, EstimationOptions(hessian="exact"))
     assert not pure.success and pure.status == "Maximum_Iterations_Exceeded"
+    assert [ph.method for ph in pure.starts[0].phases] == ["multiple_shooting"]
     assert hybrid.success and "exact Hessian from iteration" in hybrid.message
     assert exact.success
     for name in EMPS_TRUTH:
         assert abs(hybrid.values[name] - exact.values[name]) < 1e-3 * exact.stderr[name], name
     # a cost change of 1/2 corresponds to one standard error; 1e-9 is numerically "the same"
     assert hybrid.cost == pytest.approx(exact.cost, abs=1e-9)
+    # With the shooting fallback (the default) the cycling Gauss-Newton multiple-shooting estimate is
+    # refined by single shooting, which converges to the same optimum.
+    rescued = estimate(emps, exp, guess, EstimationOptions(exact_fallback=False, max_iter=40))
+    phases = rescued.starts[0].phases
+    assert [ph.method for ph in phases] == ["multiple_shooting", "single_shooting"]
+    assert phases[0].status == "Maximum_Iterations_Exceeded" and phases[1].success and phases[1].accepted
+    assert rescued.success and "continued by single shooting" in rescued.message
+    assert rescued.cost == pytest.approx(exact.cost, rel=1e-7)
 
 
 def test_serial_and_threaded_interval_maps_give_identical_fits(msd):
@@ -272,7 +281,7 @@ def test_structured_derivatives_match_casadi_ad(msd, method):
         p.build()
     nlp = prob["gauss-newton"]._nlp
     rng = np.random.default_rng(5)
-    w0, _, _ = prob["gauss-newton"]._initial_point(np.array([MSD_GUESS[n] for n in ("m", "k", "c")]), True)
+    w0, _, _ = prob["gauss-newton"]._initial_point(prob["gauss-newton"]._nlp, np.array([MSD_GUESS[n] for n in ("m", "k", "c")]), True)
     w = w0 + 0.05 * rng.normal(size=w0.size)
     lam_f, lam_g = 0.7, rng.normal(size=nlp.m)
     f_ref, g_ref, grad_ref, jac_ref, hgn_ref, hex_ref = _reference_derivatives(nlp, w, lam_f, lam_g)
@@ -312,7 +321,7 @@ def test_nodes_start_from_affinely_measured_states_and_smoothed_rates():
     exp = Experiment("enc", t, u, y, ("counts",))
     prob = EstimationProblem(model, exp, model.parameters.with_values(MSD_GUESS))
     prob.build()
-    w0, _, _ = prob._initial_point(np.array([MSD_GUESS[n] for n in ("m", "k", "c")]), True)
+    w0, _, _ = prob._initial_point(prob._nlp, np.array([MSD_GUESS[n] for n in ("m", "k", "c")]), True)
     nodes = prob._nlp.nodes(w0, 0).reshape(-1, 2) * prob._x_scale
     samples = prob._grids[0].node_samples
     np.testing.assert_allclose(nodes[:, 0], (y[samples] - 5.0) / 1000.0)       # x from the counts

@@ -5,7 +5,7 @@ from .freerun import free_run, metrics
 from .options import EstimationOptions
 from .problem import EstimationProblem, estimate
 from .progress import IterationInfo
-from .result import EstimationResult, ExperimentFit, ParameterEstimate, StartRecord
+from .result import EstimationResult, ExperimentFit, ParameterEstimate, PhaseRecord, StartRecord
 from .uncertainty import Confounding, IdentifiabilityReport
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "IdentifiabilityReport",
     "IterationInfo",
     "ParameterEstimate",
+    "PhaseRecord",
     "StartRecord",
     "estimate",
     "free_run",

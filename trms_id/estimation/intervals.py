@@ -68,10 +68,17 @@ class IntervalFunctions:
         Values of all parameters; the fixed ones are baked into the functions as constants.
     x_scale : (nx,) array
         State scale: node variables are ``x / x_scale``.
+    compile : bool
+        Compile the SX interval functions to C (:mod:`trms_id.estimation.compiled`, cached on disk).
+    cache : path, optional
+        Cache folder of the compiled functions.
     """
 
     def __init__(self, model: Model, step: ca.Function, output_index: Sequence[int], sqrt_weights: np.ndarray,
-                 free_index: Sequence[int], typical: np.ndarray, p_values: np.ndarray, x_scale: np.ndarray) -> None:
+                 free_index: Sequence[int], typical: np.ndarray, p_values: np.ndarray, x_scale: np.ndarray,
+                 compile: bool = False, cache=None) -> None:
+        self.compile = bool(compile)
+        self.cache = cache
         self.model = model
         self.step = step
         self.output_index = list(output_index)
@@ -168,9 +175,16 @@ class IntervalFunctions:
         key = ("nominal", length)
         if key not in self._cache:
             xs, th, U, Y, xf, e, _ = self._interval(length)
-            self._cache[key] = ca.Function(f"interval_{length}", [xs, th, U, Y], [xf, 0.5 * ca.sumsqr(e)],
-                                           ["xs", "th", "U", "Y"], ["xf", "phi"])
+            self._cache[key] = self._compiled(ca.Function(f"interval_{length}", [xs, th, U, Y],
+                                                          [xf, 0.5 * ca.sumsqr(e)], ["xs", "th", "U", "Y"],
+                                                          ["xf", "phi"]))
         return self._cache[key]
+
+    def _compiled(self, f: ca.Function) -> ca.Function:
+        if not self.compile:
+            return f
+        from .compiled import compile_function
+        return compile_function(f, self.cache)
 
     def residuals(self, length: int) -> ca.Function:
         """``interval_res(xs, th, U, Y) -> (xf, e)``, e of size ny*L, sample-major (for checks)."""
@@ -196,10 +210,10 @@ class IntervalFunctions:
             H = ca.mtimes(je.T, je)
             g = ca.mtimes(je.T, e)
             hxx, hxt, htt = self._blocks(H)
-            self._cache[key] = ca.Function(
+            self._cache[key] = self._compiled(ca.Function(
                 f"interval_gn_{length}", [xs, th, U, Y],
                 [xf, A, hxx, hxt, htt, g[:nx], g[nx:], 0.5 * ca.sumsqr(e)],
-                ["xs", "th", "U", "Y"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"])
+                ["xs", "th", "U", "Y"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"]))
         return self._cache[key]
 
     def _sample_sensitivity(self) -> ca.Function:
@@ -264,8 +278,9 @@ class IntervalFunctions:
             lag = sigma * 0.5 * ca.sumsqr(e) + ca.dot(lam, xf)
             H, _ = ca.hessian(lag, v)
             hxx, hxt, htt = self._blocks(ca.densify(H))
-            self._cache[key] = ca.Function(f"interval_hess_{length}", [xs, th, U, Y, lam, sigma], [hxx, hxt, htt],
-                                           ["xs", "th", "U", "Y", "lam", "sigma"], ["Hxx", "Hxt", "Htt"])
+            self._cache[key] = self._compiled(ca.Function(
+                f"interval_hess_{length}", [xs, th, U, Y, lam, sigma], [hxx, hxt, htt],
+                ["xs", "th", "U", "Y", "lam", "sigma"], ["Hxx", "Hxt", "Htt"]))
         return self._cache[key]
 
     def _blocks(self, H):

@@ -15,6 +15,7 @@ from ..integrators import IntegratorOptions
 METHODS = ("multiple_shooting", "single_shooting")
 HESSIANS = ("gauss-newton", "exact")
 INIT_NODES = ("data", "simulation")
+ON_STALL = ("exact", "single_shooting")
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,20 @@ class EstimationOptions:
         With Gauss-Newton: switch to the exact Hessian for the remaining iterations when the KKT
         error stops decreasing (GN converges only linearly, or cycles, when residual or
         constraint curvature is large, e.g. near velocity reversals of a smoothed Coulomb law).
+    exact_max_gap : float
+        Multiple shooting: leave Gauss-Newton for the exact Hessian only once the largest continuity
+        gap (scaled states) is below this. Far from feasibility the exact Hessian of the Lagrangian
+        weighs the gaps' curvature with multipliers that are still meaningless (measured on the
+        measured-helicopter config: switching at iteration 5 ran into the iteration limit, switching
+        once the gaps were below 1e-3 converged).
+    on_stall : {"exact", "single_shooting"}
+        Multiple shooting with Gauss-Newton, on a stall (see ``exact_fallback``, ``exact_max_gap``):
+        switch to the exact Hessian, or stop and finish by single shooting from the estimate
+        (needs ``fallback``).
+    fallback : bool
+        When the configured shooting method fails from a start, continue from its estimate with the
+        other one (single shooting after multiple shooting, multiple shooting after single shooting)
+        and keep that answer if it converged or reached a lower free-run cost.
     output_weights : mapping output -> float
         Weight 1/sigma^2 of each output's squared residual (units 1/unit^2).
     noise_sigma : mapping output -> float
@@ -59,6 +74,13 @@ class EstimationOptions:
         the simulation.
     threads : int
         Threads evaluating the shooting intervals in parallel (CasADi ``map`` "thread"); 1 = serial.
+    compile : bool
+        Compile the interval functions to C with the system compiler (CasADi code generation; cached
+        on disk, see :mod:`trms_id.estimation.compiled`). About 7x faster interval evaluations —
+        worth it from ~10⁵ samples on; the first fit of a model structure pays the compile time.
+        Falls back to the interpreted functions (logged) when no compiler works.
+    compile_cache : str, optional
+        Folder of the compiled functions (default ``$TRMS_ID_JIT_CACHE`` or ``~/.cache/trms_id/jit``).
     identifiability_tol : float
         Relative singular value of the column-normalised sensitivity matrix below which a
         direction counts as not identifiable.
@@ -82,6 +104,9 @@ class EstimationOptions:
     integrator: IntegratorOptions = field(default_factory=IntegratorOptions)
     hessian: str = "gauss-newton"
     exact_fallback: bool = True
+    exact_max_gap: float = math.inf
+    on_stall: str = "exact"
+    fallback: bool = True
     output_weights: Mapping[str, float] = field(default_factory=dict)
     noise_sigma: Mapping[str, float] = field(default_factory=dict)
     tol: float = 1e-8
@@ -91,6 +116,8 @@ class EstimationOptions:
     seed: int = 0
     init_nodes: str = "data"
     threads: int = 2
+    compile: bool = False
+    compile_cache: str | None = None
     identifiability_tol: float = 1e-6
     weak_tol: float = 1e-3
     bound_tol: float = 1e-4
@@ -105,6 +132,8 @@ class EstimationOptions:
             fail("method", f"unknown method {self.method!r} (choose from {', '.join(METHODS)})")
         if self.hessian not in HESSIANS:
             fail("hessian", f"unknown Hessian {self.hessian!r} (choose from {', '.join(HESSIANS)})")
+        if self.on_stall not in ON_STALL:
+            fail("on_stall", f"unknown action {self.on_stall!r} (choose from {', '.join(ON_STALL)})")
         if self.init_nodes not in INIT_NODES:
             fail("init_nodes", f"unknown node initialisation {self.init_nodes!r} (choose from {', '.join(INIT_NODES)})")
         for name in ("shooting_interval", "multistart", "threads"):
@@ -119,8 +148,14 @@ class EstimationOptions:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not (math.isfinite(v) and v > 0):
                 fail(name, f"must be a positive number, got {v!r}")
-        if not isinstance(self.exact_fallback, bool):
-            fail("exact_fallback", f"must be true or false, got {self.exact_fallback!r}")
+        if self.compile_cache is not None and not isinstance(self.compile_cache, str):
+            fail("compile_cache", f"must be a folder path, got {self.compile_cache!r}")
+        for name in ("exact_fallback", "fallback", "compile"):
+            if not isinstance(getattr(self, name), bool):
+                fail(name, f"must be true or false, got {getattr(self, name)!r}")
+        v = self.exact_max_gap
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or not v > 0:
+            fail("exact_max_gap", f"must be a positive number (inf: no condition), got {v!r}")
         if not isinstance(self.linear_solver, str) or not self.linear_solver:
             fail("linear_solver", f"must be a solver name, got {self.linear_solver!r}")
         if not isinstance(self.integrator, IntegratorOptions):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -21,7 +22,7 @@ from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
 from .options import EstimationOptions, resolve_state_bounds
 from .progress import IterationInfo, IterationRecorder
-from .result import EstimationResult, ExperimentFit, ParameterEstimate, StartRecord
+from .result import EstimationResult, ExperimentFit, ParameterEstimate, PhaseRecord, StartRecord
 from .shooting import ExperimentGrid, MultipleShootingNLP, SingleShootingNLP
 from .uncertainty import Entry, IdentifiabilityReport, Uncertainty, analyse
 
@@ -305,7 +306,7 @@ class EstimationProblem:
                 out_idx = [m.output_names.index(o) for o in exp.outputs]
                 sw = np.sqrt([self._weights_by_output[o] for o in exp.outputs])
                 fns[key] = IntervalFunctions(m, steps[key_h], out_idx, sw, free_e, self._typical,
-                                             P.values, self._x_scale)
+                                             P.values, self._x_scale, opts.compile, opts.compile_cache)
             grids.append(ExperimentGrid(exp, fns[key], opts.shooting_interval, opts.threads))
         self._grids = grids
         nth = len(self._free)
@@ -313,6 +314,9 @@ class EstimationProblem:
                              for exp in self.experiments]
         if opts.method == "multiple_shooting":
             self._nlp = MultipleShootingNLP(grids, nth, opts.hessian, opts.exact_fallback)
+            self._nlp.exact_max_infeasibility = opts.exact_max_gap
+            if opts.fallback and opts.on_stall == "single_shooting":
+                self._nlp.stall_action = "stop"
         else:
             self._nlp = self._single_shooting(opts.hessian, opts.exact_fallback)
         self._ss_analysis = self._nlp if isinstance(self._nlp, SingleShootingNLP) else None
@@ -329,6 +333,8 @@ class EstimationProblem:
         # over the test problems, 3x fewer on a 2-DOF rig). Overridable via ipopt_options.
         ipopt = {"tol": opts.tol, "max_iter": opts.max_iter, "linear_solver": opts.linear_solver,
                  "print_level": 0, "sb": "yes", "mu_init": 1e-5, **dict(opts.ipopt_options)}
+        self._ipopt = ipopt
+        self._alt = None
         try:
             self._solver = self._nlp.solver(ipopt, self._recorder)
         except RuntimeError as exc:
@@ -376,8 +382,15 @@ class EstimationProblem:
             starts.append(np.array(th))
         return starts
 
-    def _initial_point(self, theta: np.ndarray, first: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        nlp, nth = self._nlp, len(self._free)
+    def _initial_point(self, nlp, theta: np.ndarray, first: bool, nodes: Sequence[np.ndarray] | None = None,
+                       x0s: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(w0, lbw, ubw) of ``nlp`` at parameters ``theta`` (physical units).
+
+        Multiple shooting: nodes from the data and a simulation (the stored one for the first start),
+        from ``x0s`` (physical) when given. Single shooting: initial states from the guesses, or the
+        first of the scaled ``nodes`` (a multiple-shooting estimate) when given.
+        """
+        nth = len(self._free)
         th_s = theta / self._typical
         lbw = np.full(nlp.n, -np.inf)
         ubw = np.full(nlp.n, np.inf)
@@ -388,23 +401,26 @@ class EstimationProblem:
         lo_s, hi_s = self._x_lower / self._x_scale, self._x_upper / self._x_scale
         if isinstance(nlp, MultipleShootingNLP):
             for e, (exp, g) in enumerate(zip(self.experiments, self._grids)):
+                x0_e = self._x0_guesses[e] if x0s is None else np.clip(x0s[e], self._x_lower, self._x_upper)
                 X = (self._trajectories[e] if first else
-                     self._trajectory(exp, self._p_experiment(theta, e), self._x0_guesses[e]))
-                nodes = (X[g.node_samples] / self._x_scale).copy()
+                     self._trajectory(exp, self._p_experiment(theta, e), x0_e))
+                node_vals = (X[g.node_samples] / self._x_scale).copy()
                 fixed = np.setdiff1d(np.arange(self.model.nx), self._x0_free_idx[e])
-                x0s = self._x0_guesses[e] / self._x_scale
-                nodes[0, fixed] = x0s[fixed]
+                x0_fixed = self._x0_guesses[e] / self._x_scale
+                node_vals[0] = x0_e / self._x_scale
+                node_vals[0, fixed] = x0_fixed[fixed]
                 o = nlp.node_offset[e]
-                w0[o:o + nodes.size] = nodes.ravel()
+                w0[o:o + node_vals.size] = node_vals.ravel()
                 # physical state bounds at every node (column-major nx×K: state fastest)
-                lbw[o:o + nodes.size] = np.tile(lo_s, g.K)
-                ubw[o:o + nodes.size] = np.tile(hi_s, g.K)
-                lbw[o + fixed] = x0s[fixed]
-                ubw[o + fixed] = x0s[fixed]
+                lbw[o:o + node_vals.size] = np.tile(lo_s, g.K)
+                ubw[o:o + node_vals.size] = np.tile(hi_s, g.K)
+                lbw[o + fixed] = x0_fixed[fixed]
+                ubw[o + fixed] = x0_fixed[fixed]
         else:
             for e in range(len(self.experiments)):
                 o, idx = nlp.offsets[e], self._x0_free_idx[e]
-                w0[o:o + idx.size] = (self._x0_guesses[e] / self._x_scale)[idx]
+                x0_e = (self._x0_guesses[e] / self._x_scale) if nodes is None else nodes[e][:self.model.nx]
+                w0[o:o + idx.size] = x0_e[idx]
                 lbw[o:o + idx.size] = lo_s[idx]
                 ubw[o:o + idx.size] = hi_s[idx]
         # IPOPT needs a start inside the bounds; a guess exactly on a bound is pushed in by IPOPT.
@@ -412,64 +428,177 @@ class EstimationProblem:
 
     # --- solve --------------------------------------------------------------------------------------
     def solve(self, progress: Callable[[IterationInfo], object] | None = None) -> EstimationResult:
-        """Run IPOPT from every start, keep the best, and analyse it.
+        """Run the solve strategy from every start, keep the best, and analyse it.
 
-        A solver failure (iteration limit, restoration failure, evaluation errors) gives a result
-        with ``success=False``; only set-up errors raise.
+        From each start IPOPT solves the configured formulation. If that fails (iteration limit,
+        restoration failure, evaluation errors) and ``options.fallback`` is on, the other shooting
+        method continues from its estimate — single shooting refines a multiple-shooting estimate
+        whose continuity gaps would not close (stiff contacts, stick-slip), multiple shooting
+        restarts a single-shooting fit whose free run ran away — and its answer is kept when it
+        converged or reached a lower free-run cost (``StartRecord.phases`` records both).
+
+        A solver failure gives a result with ``success=False``; only set-up errors raise.
         """
         self.build()
-        opts, nlp, solver, rec = self.options, self._nlp, self._solver, self._recorder
         t0 = time.perf_counter()
         records, sols = [], []
         for s, theta in enumerate(self._starts()):
-            w0, lbw, ubw = self._initial_point(theta, first=(s == 0))
-            rec.reset(s, progress)
-            rec.solver = solver
-            rec.interrupt = lambda: nlp.interrupted
-            rec.observer = nlp.observe
-            nlp.reset_hessian()
-            nlp.last_error = None
-            nlp.interrupted = None
             ts = time.perf_counter()
-            try:
-                lbg, ubg = nlp.constraint_bounds()
-                sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
-                st = solver.stats()
-                w = np.asarray(sol["x"], dtype=float).ravel()
-                status = str(st.get("return_status", "unknown"))
-                iters = int(st.get("iter_count", len(rec.history)))
-                success = status in _SUCCESS
-                message = f"IPOPT: {status} after {iters} iterations"
-            except RuntimeError as exc:
-                w, status, iters, success = w0, "Exception", len(rec.history), False
-                message = f"IPOPT raised: {exc}"
-            finally:
-                rec.solver = None
-                rec.interrupt = None
-                rec.observer = None
-            if rec.error is not None:
-                raise rec.error
-            if nlp.interrupted is not None:
-                raise nlp.interrupted
-            if nlp.last_error is not None:
-                message += f" (evaluation error: {type(nlp.last_error).__name__}: {nlp.last_error})"
-            if nlp.switched_at is not None:
-                message += f"; Gauss-Newton stalled, exact Hessian from iteration {nlp.switched_at}"
-            try:
-                cost = nlp.nominal(w)[0] * nlp.n_res
-            except Exception:  # an unevaluable point is a failed start, not a crash
-                cost = math.nan
-            if not math.isfinite(cost):
-                success = False
+            w, message, history, phases = self._solve_start(s, theta, progress, ts)
+            final = [ph for ph in phases if ph.accepted][-1]
             records.append(StartRecord(s, {n: float(v) for n, v in zip(self._theta_labels, theta)},
-                                       float(cost), success, status, iters, time.perf_counter() - ts))
-            sols.append((w, message, tuple(rec.history)))
+                                       float(final.cost), final.success, final.status,
+                                       sum(ph.iterations for ph in phases), time.perf_counter() - ts,
+                                       tuple(phases)))
+            sols.append((w, message, history))
         best = self._best_start(records)
         t_solve = time.perf_counter() - t0
         w, message, history = sols[best]
+        at_best = self._n_at_best(records, best)
         if len(records) > 1:
-            message += f"; best of {len(records)} starts (start {best})"
-        return self._analyse(w, records, best, message, history, t_solve)
+            message += f"; best of {len(records)} starts (start {best}; {at_best} reached its cost within 1e-6)"
+        result = self._analyse(w, records, best, message, history, t_solve)
+        return dataclasses.replace(result, n_starts_at_best=at_best, best_start=best)
+
+    def _solve_start(self, s: int, theta: np.ndarray, progress, ts: float):
+        """(w in the configured layout, message, history, phases) of one start."""
+        nlp, solver, rec = self._nlp, self._solver, self._recorder
+        multiple = isinstance(nlp, MultipleShootingNLP)
+        w0, lbw, ubw = self._initial_point(nlp, theta, first=(s == 0))
+        w, status, iters, success, message = self._run_ipopt(nlp, solver, rec, w0, lbw, ubw, s, progress, 0, ts)
+        cost = self._cost(nlp, w)
+        success = success and math.isfinite(cost)
+        phases = [PhaseRecord(self.options.method, status, iters, cost, success, time.perf_counter() - ts)]
+        history = tuple(rec.history)
+        if success or not self.options.fallback or self.options.max_iter == 0:
+            return w, message, history, phases
+        # --- fallback: the other shooting method continues from this estimate ---------------------
+        t_alt = time.perf_counter()
+        alt, alt_solver, alt_rec = self._alternative()
+        theta_hat = np.clip(w[:len(self._free)] * self._typical, [p.lower for p in self._free_params],
+                            [p.upper for p in self._free_params])
+        if multiple:
+            # single shooting from the parameters and the first node (the initial states) of the estimate
+            v0, lbv, ubv = self._initial_point(alt, theta_hat, first=False, nodes=[nlp.nodes(w, e)
+                                                                                  for e in range(len(self.experiments))])
+            ref_cost = self._cost(alt, v0)  # the free-run cost of the multiple-shooting estimate
+        else:
+            # multiple shooting with nodes from the data and a simulation at the estimate
+            v0, lbv, ubv = self._initial_point(alt, theta_hat, first=False, x0s=[nlp.x0(w, e) * self._x_scale
+                                                                                 for e in range(len(self.experiments))])
+            ref_cost = cost
+        v, status2, iters2, success2, message2 = self._run_ipopt(alt, alt_solver, alt_rec, v0, lbv, ubv, s,
+                                                                 progress, iters, t_alt)
+        alt_method = "single_shooting" if multiple else "multiple_shooting"
+        back = self._convert(alt, v, nlp)  # the alternative's answer in the configured layout
+        cost2 = self._cost(nlp, back) if back is not None else math.nan
+        success2 = success2 and math.isfinite(cost2)
+        accept = back is not None and (success2 or (math.isfinite(cost2) and
+                                                    (not math.isfinite(ref_cost) or cost2 < ref_cost)))
+        phases.append(PhaseRecord(alt_method, status2, iters2, cost2, success2, time.perf_counter() - t_alt, accept))
+        label = alt_method.replace("_", " ")
+        if accept:
+            message = (f"{message} ({self.options.method.replace('_', ' ')}); continued by {label}: {message2}")
+            return back, message, history + tuple(alt_rec.history), phases
+        message = f"{message}; {label} from its estimate did not improve it ({message2})"
+        return w, message, history, phases
+
+    def _run_ipopt(self, nlp, solver, rec, w0, lbw, ubw, s, progress, offset, t_start):
+        """One IPOPT solve: (w, status, iterations, success, message)."""
+        rec.reset(s, progress, offset, t_start)
+        rec.solver = solver
+        rec.interrupt = lambda: nlp.interrupted
+        rec.observer = nlp.observe
+        rec.stop = lambda: nlp.stop_requested is not None
+        nlp.reset_hessian()
+        nlp.last_error = None
+        nlp.interrupted = None
+        try:
+            lbg, ubg = nlp.constraint_bounds()
+            sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+            st = solver.stats()
+            w = np.asarray(sol["x"], dtype=float).ravel()
+            status = str(st.get("return_status", "unknown"))
+            iters = int(st.get("iter_count", len(rec.history)))
+            success = status in _SUCCESS
+            message = f"IPOPT: {status} after {iters} iterations"
+        except RuntimeError as exc:
+            w, status, iters, success = w0, "Exception", len(rec.history), False
+            message = f"IPOPT raised: {exc}"
+        finally:
+            rec.solver = None
+            rec.interrupt = None
+            rec.observer = None
+            rec.stop = None
+        if rec.error is not None:
+            raise rec.error
+        if nlp.interrupted is not None:
+            raise nlp.interrupted
+        if nlp.last_error is not None:
+            message += f" (evaluation error: {type(nlp.last_error).__name__}: {nlp.last_error})"
+        if nlp.switched_at is not None:
+            message += f"; Gauss-Newton stalled, exact Hessian from iteration {nlp.switched_at}"
+        if nlp.stop_requested is not None:
+            status = "Gauss_Newton_Stalled"
+            message = (f"IPOPT: stopped after {iters} iterations: Gauss-Newton stalled at iteration "
+                       f"{nlp.stop_requested} (continuity gaps below {nlp.exact_max_infeasibility:g})")
+        return w, status, iters, success, message
+
+    @staticmethod
+    def _cost(nlp, w) -> float:
+        """Weighted least-squares cost ½Σw·r² at w (NaN where the model cannot be evaluated)."""
+        try:
+            return float(nlp.nominal(w)[0] * nlp.n_res)
+        except Exception:  # an unevaluable point is a failed start, not a crash
+            return math.nan
+
+    def _alternative(self):
+        """The other shooting formulation with its solver (built once, on first use)."""
+        if self._alt is None:
+            opts = self.options
+            if isinstance(self._nlp, MultipleShootingNLP):
+                alt = self._single_shooting(opts.hessian, True)
+                for g in self._grids:
+                    g.chain()
+            else:
+                alt = MultipleShootingNLP(self._grids, len(self._free), opts.hessian, opts.exact_fallback)
+                alt.exact_max_infeasibility = opts.exact_max_gap
+            for g in self._grids:
+                for kind in ["nominal", "gn"] + (["exact"] if opts.hessian == "exact" or alt.exact_fallback else []):
+                    g.function(kind)
+            rec = IterationRecorder(alt.n, alt.m, float(alt.n_res))
+            try:
+                solver = alt.solver(self._ipopt, rec)
+            except RuntimeError as exc:
+                raise EstimationError(f"options: IPOPT solver could not be created: {exc}") from None
+            self._alt = (alt, solver, rec)
+        return self._alt
+
+    def _convert(self, src, w, dst) -> np.ndarray | None:
+        """A point of NLP ``src`` in the variables of ``dst`` (both shooting layouts share theta and the grids)."""
+        if src is dst:
+            return w
+        nth = len(self._free)
+        if isinstance(src, SingleShootingNLP) and isinstance(dst, MultipleShootingNLP):
+            try:
+                src.nominal(np.asarray(w, dtype=float))
+                nodes = [np.asarray(x, dtype=float) for x in src._nodes]
+            except Exception:
+                return None
+            if not all(np.all(np.isfinite(x)) for x in nodes):
+                return None
+            return np.concatenate([w[:nth]] + nodes)
+        if isinstance(src, MultipleShootingNLP) and isinstance(dst, SingleShootingNLP):
+            return np.concatenate([w[:nth]] + [src.nodes(w, e)[:self.model.nx][self._x0_free_idx[e]]
+                                               for e in range(len(self.experiments))])
+        raise TypeError("unknown NLP pair")
+
+    def _n_at_best(self, records: Sequence[StartRecord], best: int) -> int:
+        low = records[best].cost
+        if not math.isfinite(low):
+            return 0
+        pool = [r for r in records if r.success] if records[best].success else list(records)
+        return sum(1 for r in pool if math.isfinite(r.cost) and r.cost <= low + 1e-6 * abs(low) + 1e-15)
 
     @staticmethod
     def _best_start(records: Sequence[StartRecord]) -> int:

@@ -63,14 +63,20 @@ class IterationRecorder(ca.Callback):
         self.interrupt: Callable[[], BaseException | None] | None = None
         # sees (iteration, inf_pr, inf_du) every iteration (the NLP's Gauss-Newton stall monitor)
         self.observer: Callable[[int, float, float], None] | None = None
+        # a solve phase that continues an earlier one (the shooting fallback) numbers its iterations on
+        self.offset = 0
+        # true when the NLP asks to end the solve (a Gauss-Newton stall handed to the shooting fallback)
+        self.stop: Callable[[], bool] | None = None
         self.construct("iteration_recorder", {})
 
-    def reset(self, start: int, progress: Callable[[IterationInfo], object] | None) -> None:
+    def reset(self, start: int, progress: Callable[[IterationInfo], object] | None, offset: int = 0,
+              t0: float | None = None) -> None:
         self.start = start
         self.progress = progress
         self.history = []
         self.error = None
-        self.t0 = time.perf_counter()
+        self.offset = offset
+        self.t0 = time.perf_counter() if t0 is None else t0
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -100,12 +106,12 @@ class IterationRecorder(ca.Callback):
         its = self.solver.stats().get("iterations", {})
         if not its or not its.get("obj"):
             return [0]
-        info = IterationInfo(len(its["obj"]) - 1, float(its["obj"][-1]) * self.cost_factor,
+        info = IterationInfo(len(its["obj"]) - 1 + self.offset, float(its["obj"][-1]) * self.cost_factor,
                              float(its["inf_pr"][-1]), float(its["inf_du"][-1]), self.start,
                              time.perf_counter() - self.t0)
         self.history.append(info)
         if self.observer is not None:
-            self.observer(info.iteration, info.inf_pr, info.inf_du)
+            self.observer(info.iteration - self.offset, info.inf_pr, info.inf_du)
         if self.progress is not None:
             try:
                 self.progress(info)
@@ -113,5 +119,7 @@ class IterationRecorder(ca.Callback):
                 self.error = exc
                 return [1]
         if self.interrupt is not None and self.interrupt() is not None:
+            return [1]
+        if self.stop is not None and self.stop():
             return [1]
         return [0]

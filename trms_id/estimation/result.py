@@ -93,8 +93,26 @@ class ExperimentFit:
 
 
 @dataclass(frozen=True)
+class PhaseRecord:
+    """One solver phase of a start: the configured shooting method, or the fallback that continued from it."""
+
+    method: str
+    status: str
+    iterations: int
+    cost: float
+    success: bool
+    wall_time: float
+    accepted: bool = True  # False: the fallback did not improve on the phase before it and was discarded
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "status": self.status, "iterations": self.iterations,
+                "cost": _safe(self.cost), "success": self.success, "wall_time": self.wall_time,
+                "accepted": self.accepted}
+
+
+@dataclass(frozen=True)
 class StartRecord:
-    """One multistart run."""
+    """One multistart run (``phases``: what the solve strategy did from this start)."""
 
     index: int
     initial: Mapping[str, float]
@@ -103,11 +121,12 @@ class StartRecord:
     status: str
     iterations: int
     wall_time: float
+    phases: tuple[PhaseRecord, ...] = ()
 
     def to_dict(self) -> dict:
         return {"index": self.index, "initial": dict(self.initial), "cost": _safe(self.cost),
                 "success": self.success, "status": self.status, "iterations": self.iterations,
-                "wall_time": self.wall_time}
+                "wall_time": self.wall_time, "phases": [ph.to_dict() for ph in self.phases]}
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +163,15 @@ class EstimationResult:
     wall_time_analysis: float = 0.0
     #: initial simulation and node guesses before the graph is built (s); 0 when not measured
     wall_time_init: float = 0.0
+    #: starts whose cost is within 1e-6 relative of the best start's (converged starts; all starts if none
+    #: converged); 1 for a single start that converged, 0 when no start has a finite cost
+    n_starts_at_best: int = 0
+    #: index of the start the result comes from
+    best_start: int = 0
+
+    @property
+    def n_starts(self) -> int:
+        return len(self.starts)
 
     # --- convenience views ------------------------------------------------------------------
     @property
@@ -194,6 +222,7 @@ class EstimationResult:
             "identifiability": self.identifiability.to_dict(),
             "experiments": [e.to_dict(trajectories) for e in self.experiments],
             "starts": [s.to_dict() for s in self.starts],
+            "n_starts_at_best": self.n_starts_at_best, "best_start": self.best_start,
             "history": [h.to_dict() for h in self.history],
         }
 

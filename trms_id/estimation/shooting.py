@@ -153,6 +153,11 @@ class LeastSquaresNLP:
     def __init__(self, hessian: str, exact_fallback: bool = True) -> None:
         self.hessian = hessian
         self.exact_fallback = exact_fallback
+        #: a stall counts only while the primal infeasibility is below this
+        self.exact_max_infeasibility = math.inf
+        #: on a Gauss-Newton stall: "exact" (switch the Hessian) or "stop" (end the solve, see observe)
+        self.stall_action = "exact"
+        self.stop_requested: int | None = None
         self.use_exact = hessian == "exact"
         self.switched_at: int | None = None
         self._kkt: list[float] = []
@@ -185,22 +190,32 @@ class LeastSquaresNLP:
         """Back to the configured Hessian (called at every start)."""
         self.use_exact = self.hessian == "exact"
         self.switched_at = None
+        self.stop_requested = None
         self._kkt = []
 
     def observe(self, iteration: int, inf_pr: float, inf_du: float) -> None:
-        """Watch IPOPT's progress; leave Gauss-Newton for the exact Hessian when it stalls.
+        """Watch IPOPT's progress; act when Gauss-Newton stalls.
 
         Gauss-Newton neglects the curvature of the residuals and of the continuity constraints
         (weighted by their multipliers). With stiff nonlinearities such as a smoothed Coulomb law
-        that curvature is large near velocity reversals: GN then converges only linearly or
-        cycles between two iterates close to the optimum. The exact Hessian (about three times the
-        cost per iteration) restores quadratic convergence for the last iterations.
+        or a contact that curvature is large near velocity reversals: GN then converges only
+        linearly or cycles between two iterates close to the optimum. On a stall while the primal
+        infeasibility is below ``exact_max_infeasibility`` the NLP either switches to the exact
+        Hessian (``stall_action = "exact"``; several times the cost per iteration), which restores
+        quadratic convergence for the last iterations, or asks the solver to stop (``"stop"``) so
+        that the caller can finish by single shooting, where the same curvature is that of the
+        objective alone.
         """
         self._kkt.append(max(inf_pr, inf_du))
         w = self.STALL_WINDOW
-        if self.use_exact or not self.exact_fallback or len(self._kkt) < 2 * w:
+        if self.use_exact or not self.exact_fallback or self.stop_requested is not None or len(self._kkt) < 2 * w:
             return
-        if min(self._kkt[-w:]) > 0.5 * min(self._kkt[-2 * w:-w]):
+        if min(self._kkt[-w:]) > 0.5 * min(self._kkt[-2 * w:-w]) and inf_pr <= self.exact_max_infeasibility:
+            if self.stall_action == "stop":
+                self.stop_requested = iteration
+                log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g, infeasibility %.3g); stopping",
+                         iteration, self._kkt[-1], inf_pr)
+                return
             self.use_exact = True
             self.switched_at = iteration
             log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g); using the exact Hessian",
