@@ -3,9 +3,10 @@
 # pitch rotor → yaw reaction torque, motor lags, a lower pitch stop, and a monotone thrust map (c_1·|s| + c_2·s²) for the
 # pitch rotor. Split by run: train on the May17 and May19_1 runs of both kinds, validate on the May19_2 runs.
 # Angles are in rad (experiments/measured_data_units.md §1). Start values come from an exploratory multistart
-# fit (experiments/real_data_fits.md §1). Single shooting: from data-initialised nodes, multiple shooting did not
-# close its continuity gaps within 150 iterations (the stop contact and the yaw stick-slip make the gap
-# constraints very nonlinear), while single shooting from these start values converges in a few iterations.
+# fit (experiments/real_data_fits.md §1). Multiple shooting with the default strategy: Gauss-Newton from
+# data-initialised nodes closes the gaps to ~1e-2 and then cycles (the stop contact and the yaw stick-slip make
+# the gap constraints very nonlinear); the estimator detects the stall and finishes by single shooting
+# (benchmarks/hard.md). Before that strategy this config had to use single shooting.
 name: heli2dof
 description: user.heli2dof (Coulomb yaw friction, centrifugal lift, stop) on the 2-DOF helicopter runs
 
@@ -59,7 +60,7 @@ data:
     - {measured: heli2dof_yaw_may19_2, window: [-0.4, 50.0], resample: 0.04}
 
 estimation:
-  method: single_shooting
+  method: multiple_shooting
   shooting_interval: 10
   # 3 RK4 steps per 40 ms sample: the stop contact (ω ≈ 70 rad/s) stays well inside RK4's stability region
   integrator: {method: rk4, substeps: 3}

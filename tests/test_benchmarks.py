@@ -122,11 +122,14 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
     md = (tmp_path / "results.md").read_text()
     assert res["meta"]["quick"] is True
     groups = {c["spec"]["group"] for c in res["cases"]}
-    assert groups == {"trms_1x30", "trms_5x30", "trms_1x60_1k", "gyro_0p2"}
+    assert groups == {"trms_1x30", "trms_5x30", "trms_1x60_1k", "trms_1x1000_1k", "gyro_0p2"}
     assert len(res["sweep"]["runs"]) >= 2
     for c in res["cases"] + res["sweep"]["runs"]:
         assert set(c["methods"]) == set(run.METHODS)
         for name, rec in c["methods"].items():
+            if name != "trms_id" and c["spec"].get("peers") is False:  # the scale case runs trms-id alone
+                assert rec["status"] == "skipped", (c["spec"]["name"], name)
+                continue
             assert rec["status"] == "ok", (c["spec"]["name"], name, rec.get("message"))
             for key in ("wall_time_build", "wall_time_solve", "wall_time_total", "iterations", "peak_rss_mb",
                         "parameters", "errors", "success"):
@@ -143,6 +146,8 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
             assert math.isfinite(err["max_rel"]) and err["max_rel"] == pytest.approx(np.max(np.abs(rel)))
             assert err["rms_rel"] == pytest.approx(np.sqrt(np.mean(rel ** 2)))
         for name, r in c["ratios"].items():
+            if c["spec"].get("peers") is False:
+                continue
             for key in ("time_over_trms_id", "time_over_baseline", "error_over_trms_id"):
                 v = r[key]
                 assert v is not None and math.isfinite(v) and v > 0, (c["spec"]["name"], name, key, v)

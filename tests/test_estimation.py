@@ -223,7 +223,7 @@ def test_gauss_newton_stall_on_coulomb_friction_switches_to_the_exact_hessian(em
     exp = _emps_short(emps)
     guess = emps.parameters.with_values({"M": 85.0, "Fv": 190.0, "Fc": 22.0, "offset": 1.0})
     pure = estimate(emps, exp, guess, EstimationOptions(exact_fallback=False, max_iter=40, fallback=False))
-    hybrid = estimate(emps, exp, guess)
+    hybrid = estimate(emps, exp, guess, EstimationOptions(on_stall="exact"))
     exact = estimate(emps, exp, guess, EstimationOptions(hessian="exact"))
     assert not pure.success and pure.status == "Maximum_Iterations_Exceeded"
     assert [ph.method for ph in pure.starts[0].phases] == ["multiple_shooting"]

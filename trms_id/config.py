@@ -192,6 +192,11 @@ class EstimationConfig:
     init_nodes: str = "data"
     #: physical state ranges {state: {"lower": .., "upper": ..}} added to / overriding the model's
     state_bounds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    #: solve strategy (EstimationOptions.fallback / on_stall / exact_max_gap) and compiled intervals
+    fallback: bool = True
+    on_stall: str = "single_shooting"
+    exact_max_gap: float = 1e-2
+    compile: bool = False
 
 
 @dataclass(frozen=True)
@@ -403,7 +408,8 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
 def _parse_estimation(v: Any) -> EstimationConfig:
     e = _mapping(v, "estimation")
     allowed = ("method", "shooting_interval", "integrator", "initial_states", "output_weights", "noise_sigma",
-               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "state_bounds")
+               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "state_bounds",
+               "fallback", "on_stall", "exact_max_gap", "compile")
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
@@ -447,6 +453,11 @@ def _parse_estimation(v: Any) -> EstimationConfig:
         seed=_int(e.get("seed", d.seed), "estimation.seed"),
         init_nodes=_str(e.get("init_nodes", d.init_nodes), "estimation.init_nodes", ("data", "simulation")),
         state_bounds=_parse_state_bounds(e.get("state_bounds")),
+        fallback=_bool(e.get("fallback", d.fallback), "estimation.fallback"),
+        on_stall=_str(e.get("on_stall", d.on_stall), "estimation.on_stall", ("single_shooting", "exact")),
+        exact_max_gap=_number(e.get("exact_max_gap", d.exact_max_gap), "estimation.exact_max_gap", positive=True,
+                              allow_inf=True),
+        compile=_bool(e.get("compile", d.compile), "estimation.compile"),
     )
 
 

@@ -251,7 +251,8 @@ def estimation_options(cfg: FitConfig):
                              hessian=e.hessian, output_weights=dict(e.output_weights),
                              noise_sigma=dict(e.noise_sigma), tol=e.tol, max_iter=e.max_iter,
                              linear_solver=e.linear_solver, multistart=e.multistart, seed=e.seed,
-                             init_nodes=e.init_nodes, state_bounds=dict(e.state_bounds))
+                             init_nodes=e.init_nodes, state_bounds=dict(e.state_bounds), fallback=e.fallback,
+                             on_stall=e.on_stall, exact_max_gap=e.exact_max_gap, compile=e.compile)
 
 
 @dataclass
@@ -413,7 +414,8 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
                        **({"noise_sigma": dict(e.noise_sigma)} if e.noise_sigma else {}),
                        "hessian": e.hessian, "tol": e.tol, "max_iter": e.max_iter,
                        "linear_solver": e.linear_solver, "multistart": e.multistart, "seed": e.seed,
-                       "init_nodes": e.init_nodes,
+                       "init_nodes": e.init_nodes, "fallback": e.fallback, "on_stall": e.on_stall,
+                       "exact_max_gap": e.exact_max_gap, "compile": e.compile,
                        **({"state_bounds": {k: dict(v) for k, v in e.state_bounds.items()}} if e.state_bounds else {})},
     }
 

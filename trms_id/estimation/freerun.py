@@ -74,7 +74,8 @@ def metrics(y_meas: np.ndarray, y_sim: np.ndarray, names: Sequence[str] | None =
     out = {}
     for j, name in enumerate(names):
         err = ys[:, j] - ym[:, j]
-        mse = float(np.mean(err ** 2)) if np.all(np.isfinite(err)) else float("nan")
+        with np.errstate(over="ignore"):  # a diverged free run has a huge (possibly inf) error
+            mse = float(np.mean(err ** 2)) if np.all(np.isfinite(err)) else float("nan")
         rmse = float(np.sqrt(mse))
         std = float(np.std(ym[:, j]))
         dev = float(np.linalg.norm(ym[:, j] - np.mean(ym[:, j])))

@@ -16,6 +16,7 @@ METHODS = ("multiple_shooting", "single_shooting")
 HESSIANS = ("gauss-newton", "exact")
 INIT_NODES = ("data", "simulation")
 ON_STALL = ("exact", "single_shooting")
+CURVATURES = ("exact", "secant")
 
 
 @dataclass(frozen=True)
@@ -40,15 +41,23 @@ class EstimationOptions:
         error stops decreasing (GN converges only linearly, or cycles, when residual or
         constraint curvature is large, e.g. near velocity reversals of a smoothed Coulomb law).
     exact_max_gap : float
-        Multiple shooting: leave Gauss-Newton for the exact Hessian only once the largest continuity
-        gap (scaled states) is below this. Far from feasibility the exact Hessian of the Lagrangian
-        weighs the gaps' curvature with multipliers that are still meaningless (measured on the
-        measured-helicopter config: switching at iteration 5 ran into the iteration limit, switching
-        once the gaps were below 1e-3 converged).
-    on_stall : {"exact", "single_shooting"}
-        Multiple shooting with Gauss-Newton, on a stall (see ``exact_fallback``, ``exact_max_gap``):
-        switch to the exact Hessian, or stop and finish by single shooting from the estimate
-        (needs ``fallback``).
+        Multiple shooting: a Gauss-Newton stall counts only once the largest continuity gap (scaled
+        states) is below this. Far from feasibility the KKT error jumps while the fit still makes
+        progress, and the exact Hessian of the Lagrangian weighs the gaps' curvature with multipliers
+        that are still meaningless (measured on the helicopter discovery config: switching at
+        iteration 5 ran into the iteration limit; waiting for gaps below 1e-3 converged).
+    on_stall : {"single_shooting", "exact"}
+        Multiple shooting with Gauss-Newton, on a stall near feasibility: stop and finish by single
+        shooting from the estimate (default; needs ``fallback``), or switch to the exact Hessian.
+        Near a stiff contact or a stick-slip reversal Gauss-Newton multiple shooting cycles because
+        it ignores the gaps' curvature; single shooting has no gaps, and its Hessian is cheaper
+        than the exact multiple-shooting one (measured on the helicopter configs: 136 s instead of
+        665 s for heli2dof.yaml, 141 s instead of 243 s for the discovery config, same optimum).
+    curvature : {"exact", "secant"}
+        Single shooting with Gauss-Newton, on a stall: switch to the exact Hessian, or add a
+        structured secant (quasi-Newton) estimate of the residual curvature — superlinear
+        convergence at the cost of a Gauss-Newton iteration, where the exact Hessian of a large
+        model costs several (7x on the helicopter model).
     fallback : bool
         When the configured shooting method fails from a start, continue from its estimate with the
         other one (single shooting after multiple shooting, multiple shooting after single shooting)
@@ -104,8 +113,9 @@ class EstimationOptions:
     integrator: IntegratorOptions = field(default_factory=IntegratorOptions)
     hessian: str = "gauss-newton"
     exact_fallback: bool = True
-    exact_max_gap: float = math.inf
-    on_stall: str = "exact"
+    exact_max_gap: float = 1e-2
+    on_stall: str = "single_shooting"
+    curvature: str = "exact"
     fallback: bool = True
     output_weights: Mapping[str, float] = field(default_factory=dict)
     noise_sigma: Mapping[str, float] = field(default_factory=dict)
@@ -134,6 +144,8 @@ class EstimationOptions:
             fail("hessian", f"unknown Hessian {self.hessian!r} (choose from {', '.join(HESSIANS)})")
         if self.on_stall not in ON_STALL:
             fail("on_stall", f"unknown action {self.on_stall!r} (choose from {', '.join(ON_STALL)})")
+        if self.curvature not in CURVATURES:
+            fail("curvature", f"unknown choice {self.curvature!r} (choose from {', '.join(CURVATURES)})")
         if self.init_nodes not in INIT_NODES:
             fail("init_nodes", f"unknown node initialisation {self.init_nodes!r} (choose from {', '.join(INIT_NODES)})")
         for name in ("shooting_interval", "multistart", "threads"):

@@ -358,8 +358,10 @@ class EstimationProblem:
                          bounds: bool = True) -> SingleShootingNLP:
         x0s = [x0 / self._x_scale for x0 in self._x0_guesses]
         lo, hi = (self._x_lower / self._x_scale, self._x_upper / self._x_scale) if bounds else (None, None)
-        return SingleShootingNLP(self._grids, len(self._free), hessian, x0s, self._x0_free_idx, exact_fallback,
-                                 lo, hi)
+        nlp = SingleShootingNLP(self._grids, len(self._free), hessian, x0s, self._x0_free_idx, exact_fallback,
+                                lo, hi)
+        nlp.stall_action = "secant" if self.options.curvature == "secant" else "exact"
+        return nlp
 
     # --- start points -------------------------------------------------------------------------------
     def _starts(self) -> list[np.ndarray]:
@@ -537,7 +539,8 @@ class EstimationProblem:
         if nlp.last_error is not None:
             message += f" (evaluation error: {type(nlp.last_error).__name__}: {nlp.last_error})"
         if nlp.switched_at is not None:
-            message += f"; Gauss-Newton stalled, exact Hessian from iteration {nlp.switched_at}"
+            what = "secant curvature update" if nlp.use_secant else "exact Hessian"
+            message += f"; Gauss-Newton stalled, {what} from iteration {nlp.switched_at}"
         if nlp.stop_requested is not None:
             status = "Gauss_Newton_Stalled"
             message = (f"IPOPT: stopped after {iters} iterations: Gauss-Newton stalled at iteration "

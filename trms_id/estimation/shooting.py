@@ -155,8 +155,10 @@ class LeastSquaresNLP:
         self.exact_fallback = exact_fallback
         #: a stall counts only while the primal infeasibility is below this
         self.exact_max_infeasibility = math.inf
-        #: on a Gauss-Newton stall: "exact" (switch the Hessian) or "stop" (end the solve, see observe)
+        #: on a Gauss-Newton stall: "exact" (switch the Hessian), "secant" (single shooting: add a
+        #: structured quasi-Newton estimate of the residual curvature) or "stop" (end the solve)
         self.stall_action = "exact"
+        self.use_secant = False
         self.stop_requested: int | None = None
         self.use_exact = hessian == "exact"
         self.switched_at: int | None = None
@@ -191,7 +193,12 @@ class LeastSquaresNLP:
         self.use_exact = self.hessian == "exact"
         self.switched_at = None
         self.stop_requested = None
+        self.use_secant = False
         self._kkt = []
+        self._secant_reset()
+
+    def _secant_reset(self) -> None:
+        pass
 
     def observe(self, iteration: int, inf_pr: float, inf_du: float) -> None:
         """Watch IPOPT's progress; act when Gauss-Newton stalls.
@@ -208,7 +215,8 @@ class LeastSquaresNLP:
         """
         self._kkt.append(max(inf_pr, inf_du))
         w = self.STALL_WINDOW
-        if self.use_exact or not self.exact_fallback or self.stop_requested is not None or len(self._kkt) < 2 * w:
+        if self.use_exact or self.use_secant or not self.exact_fallback or self.stop_requested is not None \
+                or len(self._kkt) < 2 * w:
             return
         if min(self._kkt[-w:]) > 0.5 * min(self._kkt[-2 * w:-w]) and inf_pr <= self.exact_max_infeasibility:
             if self.stall_action == "stop":
@@ -216,8 +224,13 @@ class LeastSquaresNLP:
                 log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g, infeasibility %.3g); stopping",
                          iteration, self._kkt[-1], inf_pr)
                 return
-            self.use_exact = True
             self.switched_at = iteration
+            if self.stall_action == "secant":
+                self.use_secant = True
+                log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g); adding a secant estimate of "
+                         "the residual curvature", iteration, self._kkt[-1])
+                return
+            self.use_exact = True
             log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g); using the exact Hessian",
                      iteration, self._kkt[-1])
 
@@ -510,6 +523,7 @@ class SingleShootingNLP(LeastSquaresNLP):
         self.hess_sparsity = ca.Sparsity.upper(n)
         self._triu = triu_pairs(n)
         self._nodes: list[np.ndarray] = []
+        self._secant_reset()
 
     def constraint_bounds(self):
         return self._lbg, self._ubg
@@ -569,10 +583,11 @@ class SingleShootingNLP(LeastSquaresNLP):
             nf = self.free_index[e].size
             S = np.zeros((K, nx, nth + nf))
             S[0][self.free_index[e], nth + np.arange(nf)] = 1.0
-            for k in range(K - 1):
-                ak = A3[k]
-                S[k + 1] = ak[:nx].T @ S[k]
-                S[k + 1][:, :nth] += ak[nx:].T
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging free run: inf/NaN, IPOPT backs off
+                for k in range(K - 1):
+                    ak = A3[k]
+                    S[k + 1] = ak[:nx].T @ S[k]
+                    S[k + 1][:, :nth] += ak[nx:].T
             out.append({"A3": A3, "S": S, "hxx": hxx.copy(), "hxt": hxt.copy(), "htt": htt.copy(),
                         "gx": gx.copy(), "gt": gt.copy(), "phi": float(phi[0]), "xs": xs})
         return out
@@ -623,10 +638,40 @@ class SingleShootingNLP(LeastSquaresNLP):
             vals.append(s["S"][1:, self.bounded, :].reshape(-1))
         out[self._jac_pos] = np.concatenate(vals)
 
+    def _secant_reset(self) -> None:
+        self._S = np.zeros((self.n, self.n))
+        self._secant_prev: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _secant(self, w: np.ndarray, d: dict) -> np.ndarray:
+        """Structured quasi-Newton estimate of the residual curvature ``S ≈ Σ r_i ∇²r_i`` (unnormalised).
+
+        Gauss-Newton keeps ``JᵀJ`` exact and drops ``S``; on large-residual problems (real data with
+        model error) it then converges only linearly. ``S`` is learnt from successive iterates with the
+        structured secant condition ``S s = y - JᵀJ s``, ``y = ∇f₊ - ∇f`` (the gradient change not
+        explained by ``JᵀJ``), by symmetric rank-one updates with NL2SOL's sizing (Dennis, Gay &
+        Welsch 1981): at the cost of one Gauss-Newton iteration, not of an exact Hessian.
+        """
+        grad = d["grad"] * self.n_res
+        prev = self._secant_prev
+        if prev is not None and not np.array_equal(prev[0], w):
+            step = w - prev[0]
+            y = grad - prev[1] - d["H"] @ step
+            sSs = float(step @ self._S @ step)
+            if sSs > 0:
+                self._S *= min(1.0, abs(float(step @ y)) / sSs)
+            v = y - self._S @ step
+            den = float(v @ step)
+            if abs(den) > 1e-8 * np.linalg.norm(v) * np.linalg.norm(step):
+                self._S += np.outer(v, v) / den
+        self._secant_prev = (np.array(w, copy=True), grad.copy())
+        return self._S
+
     def _hessian(self, w, lam_f, lam_g, out):
         d = self.derivatives(w)
         sigma = lam_f / self.n_res
-        if not self.use_exact:
+        if self.use_secant:
+            H = (d["H"] + self._secant(w, d)) * sigma
+        elif not self.use_exact:
             H = d["H"] * sigma
         else:
             th = w[:self.nth]
