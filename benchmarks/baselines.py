@@ -336,14 +336,21 @@ def scipy_fit(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, m
         30 s TRMS case). Restart it from where it stopped, with a fresh trust region, up to ``restarts``
         times while the cost still falls by more than 1e-9 relative.
     time_limit : float, optional
-        Seconds; no further restart begins after it (a running call is not interrupted).
+        Seconds; the fit stops at the first residual evaluation after it and returns the best point
+        evaluated so far (``extra["timed_out"]``).
     """
     t0 = time.perf_counter()
     out_idx = list(problem.output_index)
     inv_sigma = 1.0 / np.asarray(problem.sigma, dtype=float)
     counter = {"sim": 0}
+    best = {"cost": np.inf, "w": None}
+
+    class _TimeUp(Exception):
+        pass
 
     def residuals(w):
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            raise _TimeUp
         values, x0s = problem.split(w)
         p = problem.params(values)
         res = []
@@ -354,40 +361,54 @@ def scipy_fit(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, m
                 np.full(exp.y.shape, np.nan)
             # A failed simulation becomes a large finite residual so the trust region shrinks.
             res.append(np.where(np.isfinite(r), r, 1e6).ravel())
-        return np.concatenate(res)
+        out = np.concatenate(res)
+        c = 0.5 * float(out @ out)
+        if c < best["cost"]:
+            best.update(cost=c, w=np.array(w, copy=True))
+        return out
 
     w0, lo, hi = problem.initial_vector()
     w0 = np.clip(w0, lo, hi)
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
     calls, nfev, njev, costs = 0, 0, 0, []
-    sol = None
+    sol, timed_out = None, False
     while True:
-        sol = least_squares(residuals, w0, bounds=(lo, hi), method="trf", jac="2-point", x_scale=1.0, ftol=tol,
-                            xtol=tol, gtol=tol, max_nfev=max_nfev,
-                            diff_step=np.sqrt(rtol) if diff_step is None else diff_step)
+        try:
+            sol = least_squares(residuals, w0, bounds=(lo, hi), method="trf", jac="2-point", x_scale=1.0,
+                                ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev,
+                                diff_step=np.sqrt(rtol) if diff_step is None else diff_step)
+        except _TimeUp:
+            timed_out = True
+            break
         calls += 1
         nfev += int(sol.nfev)
         njev += int(sol.njev or 0)
         improved = not costs or sol.cost < costs[-1] * (1 - 1e-9)
         costs.append(float(sol.cost))
-        if not improved or calls > restarts or sol.status == 0 or \
-                (time_limit is not None and time.perf_counter() - t1 > time_limit):
+        if not improved or calls > restarts or sol.status == 0:
             break
         w0 = sol.x
     solve = time.perf_counter() - t1
-    values, x0s = problem.split(sol.x)
-    return PeerResult(bool(sol.success), str(sol.message), njev, build, solve,
+    if timed_out or sol is None:
+        w_end = best["w"] if best["w"] is not None else w0
+        success, message, cost, status = False, f"stopped at the time limit ({time_limit:.0f} s)", best["cost"], -10
+    else:
+        w_end, success, message, cost, status = sol.x, bool(sol.success), str(sol.message), float(sol.cost), \
+            int(sol.status)
+    values, x0s = problem.split(w_end)
+    return PeerResult(success, message, njev, build, solve,
                       {k: float(v) for k, v in zip(problem.free, values)},
-                      {"nfev": nfev, "njev": njev, "simulations": counter["sim"], "cost": float(sol.cost),
-                       "status": int(sol.status), "calls": calls, "costs": costs,
+                      {"nfev": nfev, "njev": njev, "simulations": counter["sim"], "cost": cost,
+                       "status": status, "calls": calls, "costs": costs, "timed_out": timed_out,
                        "x0": [x.tolist() for x in x0s]})
 
 
 # --- CasADi single-shooting peer (docs/examples/python/sysid.py) -------------------------------------
 
 def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = False, tol: float = 1e-8,
-                    max_iter: int = 200, linear_solver: str = "mumps") -> PeerResult:
+                    max_iter: int = 200, linear_solver: str = "mumps",
+                    max_wall_time: float | None = None) -> PeerResult:
     """Single shooting in the manner of CasADi's sysid example, with bounds and the common weights.
 
     Parameters
@@ -400,6 +421,8 @@ def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = Fals
         Compile the NLP functions (the example's ``jit=with_jit``; needs a compiler plugin).
     tol, max_iter, linear_solver
         IPOPT settings (the same as trms-id's defaults).
+    max_wall_time : float, optional
+        IPOPT's wall-time limit (s) of the solve.
     """
     t0 = time.perf_counter()
     ode = problem.ode
@@ -463,6 +486,8 @@ def casadi_peer_fit(problem: PeerProblem, *, substeps: int = 1, jit: bool = Fals
                            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"], jit_opts)
     opts = {"hess_lag": hess_lag, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
             "ipopt.tol": tol, "ipopt.max_iter": max_iter, "ipopt.linear_solver": linear_solver, **jit_opts}
+    if max_wall_time is not None:
+        opts["ipopt.max_wall_time"] = float(max_wall_time)
     solver = ca.nlpsol("solver", "ipopt", nlp, opts)
     build = time.perf_counter() - t0
     w0, lo, hi = problem.initial_vector()

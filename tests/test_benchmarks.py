@@ -172,3 +172,61 @@ def test_power_law_fit_and_skip_prediction():
     assert run._predict(history, spec, "scipy") == pytest.approx(100.0, rel=1e-3)
     assert run._predict({}, spec, "scipy") is None
     assert run._predict({"scipy": [(1e3, 2.0)]}, spec, "scipy") == pytest.approx(200.0, rel=1e-3)  # linear
+
+
+hard = _load("hard", "trms_hard_benchmark")
+
+
+def test_hard_benchmark_box_and_starts_are_seeded_and_inside_the_bounds():
+    model = build_model("trms.newton")
+    free = hard.SYNTHETIC["trms2"]["free"]
+    a = hard.draw_starts(model, free, 20, seed=11)
+    assert a == hard.draw_starts(model, free, 20, seed=11) and a != hard.draw_starts(model, free, 20, seed=12)
+    defaults = model.parameters.value_dict()
+    for start in a:
+        for name, v in start.items():
+            p = model.parameters[name]
+            assert p.lower <= v <= p.upper
+            kind, lo, hi = hard.box(p, defaults[name])
+            assert lo <= v <= hi
+            if kind == "log":  # within a decade of the default, never 0
+                assert defaults[name] / 10 <= v <= defaults[name] * 10
+    # k_cable may change sign ([-1, 1] bounds): drawn on both sides of 0
+    assert min(s["k_cable"] for s in a) < 0 < max(s["k_cable"] for s in a)
+
+
+def test_hard_benchmark_scores_by_one_cost_and_flags_drift():
+    recs = {"trms_id": {"records": [{"kind": "start", "start": 0, "cost": 10.0, "time": 1.0},
+                                    {"kind": "start", "start": 1, "cost": 10.0 + 1e-4, "time": 2.0},
+                                    {"kind": "well_started", "start": -1, "cost": 10.0, "time": 0.5}]},
+            "casadi_peer": {"records": [{"kind": "start", "start": 0, "cost": 10.0 * (1 + 5e-7), "time": 3.0},
+                                        {"kind": "start", "start": 1, "cost": None, "time": 9.0}]}}
+    s = hard.summarise("p", {"kind": "synthetic"}, recs)
+    assert s["best_cost"] == 10.0
+    t, peer = s["methods"]["trms_id"], s["methods"]["casadi_peer"]
+    assert (t["n_success"], t["n_starts"]) == (1, 2)  # 1e-5 relative above the best is not a success
+    assert (peer["n_success"], peer["n_starts"]) == (1, 2)  # within 1e-6 is
+    assert peer["time_over_trms_id_at_equal_accuracy"] == pytest.approx(3.0)
+    assert t["time_over_well_started"] == pytest.approx(2.0) and t["target_rate_pass"] is False
+    ref = {"problems": [{"problem": "p", "best_cost": 10.0,
+                         "methods": {"trms_id": {"n_success": 1, "n_starts": 2},
+                                     "casadi_peer": {"n_success": 1, "n_starts": 2}}}]}
+    assert hard.compare_with_reference({"problems": [s]}, ref) == []
+    ref["problems"][0]["methods"]["trms_id"]["n_success"] = 2
+    ref["problems"][0]["best_cost"] = 10.001
+    drift = hard.compare_with_reference({"problems": [s]}, ref)
+    assert len(drift) == 2 and any("best cost" in d for d in drift) and any("1/2 successes" in d for d in drift)
+
+
+@pytest.mark.slow  # ~20-60 s: three fresh worker processes on a 151-sample problem
+def test_hard_quick_subset_matches_the_committed_reference(tmp_path):
+    proc = subprocess.run([sys.executable, str(BENCH / "hard.py"), "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads((tmp_path / "hard.json").read_text())
+    assert res["casiopeia"]["runs"] is False and "casadi==3.1.0" in res["casiopeia"]["reason"]
+    reference = json.loads(hard.QUICK_REFERENCE.read_text())
+    assert hard.compare_with_reference(res, reference) == []
+    for p in res["problems"]:
+        for m, e in p["methods"].items():
+            assert e["n_starts"] == hard.QUICK_STARTS, (p["problem"], m)

@@ -91,6 +91,12 @@ class IntervalFunctions:
         self.nth = len(self.free_index)
         self.nv = self.nx + self.nth
         self.ny = len(self.output_index)
+        # Data-dependent numbers (state scale, output weights, fixed parameter values, parameter scale)
+        # enter every function as one runtime input ``c`` instead of constants baked into the graph: the
+        # functions then depend only on the model structure and interval length, so a compiled one is
+        # reused for other records, weights and starts (see trms_id.estimation.compiled).
+        self.constants = np.concatenate([self.x_scale, self.sqrt_weights, self.p_values, self.typical])
+        self.nc = self.constants.size
         # SX only if every piece is SX: the RK4 step of an ODE / linear-in-z DAE is.
         self.sym = ca.SX if step.is_a("SXFunction") else ca.MX
         self._cache: dict[tuple[str, int], ca.Function] = {}
@@ -113,29 +119,35 @@ class IntervalFunctions:
         zg, xs, us, ps = (ca.MX.sym(n, k) for n, k in (("zg", m.nz), ("x", m.nx), ("u", m.nu), ("p", m.np)))
         return ca.Function("z_out", [zg, xs, us, ps], [root(zg, ca.vertcat(xs, us, ps))])
 
-    def _parameters(self, th):
-        """Full parameter vector: free entries from the scaled NLP variables, the rest constant."""
-        entries = [ca.DM(v) for v in self.p_values]
+    def _split_constants(self, c):
+        """(x_scale, sqrt_weights, p_values, typical) as parts of the symbolic constants input ``c``."""
+        nx, ny, npar = self.nx, self.ny, self.p_values.size
+        return c[:nx], c[nx:nx + ny], c[nx + ny:nx + ny + npar], c[nx + ny + npar:]
+
+    def _parameters(self, th, c):
+        """Full parameter vector: free entries from the scaled NLP variables, the rest from ``c``."""
+        _, _, pv, typ = self._split_constants(c)
+        entries = [pv[i] for i in range(self.p_values.size)]
         for k, i in enumerate(self.free_index):
             if i < 0:
                 continue
             # The NLP sees th = value/typical ~ O(1) whatever the unit (1e-6 N·s² thrust
             # coefficients next to 1e2 N·s/m dampers), which keeps IPOPT's steps and the
             # KKT matrix well scaled.
-            entries[i] = th[k] * float(self.typical[k])
+            entries[i] = th[k] * typ[k]
         return ca.vertcat(*entries) if entries else self.sym(0, 1)
 
     def _graph(self, length: int):
-        """Symbolic inputs (xs, th, U, Y) and outputs (xf scaled, e) of one interval."""
+        """Symbolic inputs (xs, th, U, Y, c) and outputs (xf scaled, e) of one interval."""
         S = self.sym
         m = self.model
         xs = S.sym("xs", self.nx)
         th = S.sym("th", self.nth)
         U = S.sym("U", m.nu, length)
         Y = S.sym("Y", self.ny, length)
-        p = self._parameters(th)
-        scale = ca.DM(self.x_scale)
-        sw = ca.DM(self.sqrt_weights)
+        c = S.sym("c", self.nc)
+        p = self._parameters(th, c)
+        scale, sw, _, _ = self._split_constants(c)
         x = xs * scale
         zprev = ca.DM(m.z0) if m.is_dae else ca.DM(0, 1)
         res = []
@@ -155,10 +167,10 @@ class IntervalFunctions:
             x, _ = self.step(x, zprev, u, p)
             zprev = zj
         e = ca.vertcat(*res)
-        return xs, th, U, Y, x / scale, e
+        return xs, th, U, Y, c, x / scale, e
 
     def _interval(self, length: int):
-        """``(xs, th, U, Y, xf, e, jac)`` of one interval, built once per length for all functions.
+        """``(xs, th, U, Y, c, xf, e, jac)`` of one interval, built once per length for all functions.
 
         SX intervals come with their sensitivities ``jac = d[xf; e]/d[xs; th]`` (chained per
         sample); the nominal, residual and Hessian functions use the same expressions, so the
@@ -171,12 +183,12 @@ class IntervalFunctions:
 
     # --- the functions ----------------------------------------------------------------------
     def nominal(self, length: int) -> ca.Function:
-        """``interval(xs, th, U, Y) -> (xf, phi)`` with phi = 1/2 |e|^2."""
+        """``interval(xs, th, U, Y, c) -> (xf, phi)`` with phi = 1/2 |e|^2 (``c``: :attr:`constants`)."""
         key = ("nominal", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e, _ = self._interval(length)
-            self._cache[key] = self._compiled(ca.Function(f"interval_{length}", [xs, th, U, Y],
-                                                          [xf, 0.5 * ca.sumsqr(e)], ["xs", "th", "U", "Y"],
+            xs, th, U, Y, c, xf, e, _ = self._interval(length)
+            self._cache[key] = self._compiled(ca.Function(f"interval_{length}", [xs, th, U, Y, c],
+                                                          [xf, 0.5 * ca.sumsqr(e)], ["xs", "th", "U", "Y", "c"],
                                                           ["xf", "phi"]))
         return self._cache[key]
 
@@ -187,19 +199,19 @@ class IntervalFunctions:
         return compile_function(f, self.cache)
 
     def residuals(self, length: int) -> ca.Function:
-        """``interval_res(xs, th, U, Y) -> (xf, e)``, e of size ny*L, sample-major (for checks)."""
+        """``interval_res(xs, th, U, Y, c) -> (xf, e)``, e of size ny*L, sample-major (for checks)."""
         key = ("residuals", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e, _ = self._interval(length)
-            self._cache[key] = ca.Function(f"interval_res_{length}", [xs, th, U, Y], [xf, e],
-                                           ["xs", "th", "U", "Y"], ["xf", "e"])
+            xs, th, U, Y, c, xf, e, _ = self._interval(length)
+            self._cache[key] = ca.Function(f"interval_res_{length}", [xs, th, U, Y, c], [xf, e],
+                                           ["xs", "th", "U", "Y", "c"], ["xf", "e"])
         return self._cache[key]
 
     def gauss_newton(self, length: int) -> ca.Function:
-        """``interval_gn(xs, th, U, Y) -> (xf, A, Hxx, Hxt, Htt, gx, gt, phi)`` (see module docstring)."""
+        """``interval_gn(xs, th, U, Y, c) -> (xf, A, Hxx, Hxt, Htt, gx, gt, phi)`` (see module docstring)."""
         key = ("gn", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e, jac = self._interval(length)
+            xs, th, U, Y, c, xf, e, jac = self._interval(length)
             if jac is None:
                 # One Jacobian of [xf; e] so that both share the sensitivity sweep.
                 jac = ca.densify(ca.jacobian(ca.vertcat(xf, e), ca.vertcat(xs, th)))
@@ -211,9 +223,9 @@ class IntervalFunctions:
             g = ca.mtimes(je.T, e)
             hxx, hxt, htt = self._blocks(H)
             self._cache[key] = self._compiled(ca.Function(
-                f"interval_gn_{length}", [xs, th, U, Y],
+                f"interval_gn_{length}", [xs, th, U, Y, c],
                 [xf, A, hxx, hxt, htt, g[:nx], g[nx:], 0.5 * ca.sumsqr(e)],
-                ["xs", "th", "U", "Y"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"]))
+                ["xs", "th", "U", "Y", "c"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"]))
         return self._cache[key]
 
     def _sample_sensitivity(self) -> ca.Function:
@@ -232,45 +244,48 @@ class IntervalFunctions:
             th = S_.sym("th", self.nth)
             u = S_.sym("u", m.nu)
             yref = S_.sym("y", self.ny)
-            p = self._parameters(th)
+            c = S_.sym("c", self.nc)
+            p = self._parameters(th, c)
+            _, sw, _, _ = self._split_constants(c)
             # The SX path is an explicit method (RK4), which ignores the algebraic guess; output
             # algebraics are explicit functions of (x, u, p).
             z = self._zsolve(x, u, p) if self._zsolve is not None else S_(0, 1)
             zguess = ca.DM(m.z0) if m.is_dae else ca.DM(0, 1)
             x_next, _ = self.step(x, zguess, u, p)
-            e = ca.DM(self.sqrt_weights) * (m.f_out(x, z, u, p)[self.output_index] - yref)
+            e = sw * (m.f_out(x, z, u, p)[self.output_index] - yref)
             local = ca.vertcat(x, th)
             lift = ca.vertcat(S, ca.horzcat(S_(self.nth, self.nx), S_.eye(self.nth)))  # dv_local/dv
             S_next = ca.mtimes(ca.jacobian(x_next, local), lift)
             je = ca.mtimes(ca.jacobian(e, local), lift)
-            self._sample_sens = ca.Function("sample_sens", [x, S, th, u, yref], [x_next, S_next, e, je])
+            self._sample_sens = ca.Function("sample_sens", [x, S, th, u, yref, c], [x_next, S_next, e, je])
         return self._sample_sens
 
     def _chained_sensitivities(self, length: int):
-        """(xs, th, U, Y, xf scaled, e, d[xf; e]/d[xs; th]) of one interval from chained sample sensitivities."""
+        """(xs, th, U, Y, c, xf scaled, e, d[xf; e]/d[xs; th]) of one interval from chained sample sensitivities."""
         f = self._sample_sensitivity()
         S_ = ca.SX
         xs = S_.sym("xs", self.nx)
         th = S_.sym("th", self.nth)
         U = S_.sym("U", self.model.nu, length)
         Y = S_.sym("Y", self.ny, length)
-        scale = ca.DM(self.x_scale)
+        c = S_.sym("c", self.nc)
+        scale = self._split_constants(c)[0]
         x = xs * scale
         S = ca.horzcat(ca.diag(scale), S_(self.nx, self.nth))
         es, jes = [], []
         for j in range(length):
-            x, S, e_j, je_j = f(x, S, th, U[:, j], Y[:, j])
+            x, S, e_j, je_j = f(x, S, th, U[:, j], Y[:, j], c)
             es.append(e_j)
             jes.append(je_j)
-        inv = ca.DM(1.0 / self.x_scale)
+        inv = 1.0 / scale
         jac = ca.densify(ca.vertcat(ca.mtimes(ca.diag(inv), S), *jes))
-        return xs, th, U, Y, x * inv, ca.vertcat(*es), jac
+        return xs, th, U, Y, c, x * inv, ca.vertcat(*es), jac
 
     def exact_hessian(self, length: int) -> ca.Function:
-        """``interval_hess(xs, th, U, Y, lam, sigma) -> (Hxx, Hxt, Htt)``: Hessian of sigma*phi + lam·xf."""
+        """``interval_hess(xs, th, U, Y, lam, sigma, c) -> (Hxx, Hxt, Htt)``: Hessian of sigma*phi + lam·xf."""
         key = ("exact", length)
         if key not in self._cache:
-            xs, th, U, Y, xf, e, _ = self._interval(length)
+            xs, th, U, Y, c, xf, e, _ = self._interval(length)
             S = self.sym
             lam = S.sym("lam", self.nx)
             sigma = S.sym("sigma")
@@ -279,8 +294,8 @@ class IntervalFunctions:
             H, _ = ca.hessian(lag, v)
             hxx, hxt, htt = self._blocks(ca.densify(H))
             self._cache[key] = self._compiled(ca.Function(
-                f"interval_hess_{length}", [xs, th, U, Y, lam, sigma], [hxx, hxt, htt],
-                ["xs", "th", "U", "Y", "lam", "sigma"], ["Hxx", "Hxt", "Htt"]))
+                f"interval_hess_{length}", [xs, th, U, Y, lam, sigma, c], [hxx, hxt, htt],
+                ["xs", "th", "U", "Y", "lam", "sigma", "c"], ["Hxx", "Hxt", "Htt"]))
         return self._cache[key]
 
     def _blocks(self, H):

@@ -54,6 +54,7 @@ class ExperimentGrid:
         self.node_samples = np.arange(self.K) * m
         self._U = ca.DM(np.ascontiguousarray(exp.u.T)) if exp.u.shape[1] else ca.DM(0, n)
         self._Y = ca.DM(np.ascontiguousarray(exp.y.T))
+        self._C = ca.DM(fns.constants)  # the interval functions' runtime constants (broadcast over intervals)
         self._funcs: dict[str, BufferedFunction] = {}
 
     # --- mapped functions over all intervals ---------------------------------------------
@@ -76,18 +77,18 @@ class ExperimentGrid:
             lam = ca.MX.sym("Lam", nx, K)
             sigma = ca.MX.sym("sigma")
             ins += [lam, sigma]
-        U, Y = ca.MX(self._U), ca.MX(self._Y)
+        U, Y, C = ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C)
         parts = []
         if Kf:
             args = [Xs[:, :Kf], ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M]]
             if kind == "exact":
                 args += [lam[:, :Kf], ca.repmat(sigma, 1, Kf)]
-            parts.append(self._map(make(M), Kf)(*args))
+            parts.append(self._map(make(M), Kf)(*args, C))
         if R:
             args = [Xs[:, Kf], th, U[:, Kf * M:], Y[:, Kf * M:]]
             if kind == "exact":
                 args += [lam[:, Kf], sigma]
-            parts.append(make(R)(*args))
+            parts.append(make(R)(*args, C))
         outs = []
         for i in range(len(parts[0])):
             if i in _REDUCED[kind]:
@@ -102,16 +103,16 @@ class ExperimentGrid:
             fns, nx, Kf, M, R = self.fns, self.nx, self.Kf, self.M, self.R
             x0 = ca.MX.sym("x0s", nx)
             th = ca.MX.sym("th", self.nth)
-            U, Y = ca.MX(self._U), ca.MX(self._Y)
+            U, Y, C = ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C)
             nodes, phi, last = [x0], 0, x0
             if Kf:
                 acc = fns.nominal(M).mapaccum("chain", Kf)
-                xf, ph = acc(x0, ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M])
+                xf, ph = acc(x0, ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M], ca.repmat(C, 1, Kf))
                 nodes.append(xf)
                 phi = phi + ca.sum2(ph)
                 last = xf[:, Kf - 1]
             if R:
-                _, ph = fns.nominal(R)(last, th, U[:, Kf * M:], Y[:, Kf * M:])
+                _, ph = fns.nominal(R)(last, th, U[:, Kf * M:], Y[:, Kf * M:], C)
                 phi = phi + ph
             X = ca.horzcat(*nodes)[:, :self.K]
             self._funcs["chain"] = BufferedFunction(ca.Function("chain", [x0, th], [X, phi]))
@@ -129,7 +130,7 @@ class ExperimentGrid:
             L = self.M if k < self.Kf else self.R
             s = k * self.M
             start = x if chained else xs[:, k]
-            xf, e = self.fns.residuals(L)(start, th, self._U[:, s:s + L], self._Y[:, s:s + L])
+            xf, e = self.fns.residuals(L)(start, th, self._U[:, s:s + L], self._Y[:, s:s + L], self._C)
             xfs.append(xf)
             es.append(e)
             x = xf
@@ -594,6 +595,10 @@ class SingleShootingNLP(LeastSquaresNLP):
 
     def _condense(self, sens, blocks=None):
         """Gauss-Newton (or given local Hessian blocks) reduced to w: (H (n×n), grad (n,)), unnormalised."""
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging free run gives inf/NaN blocks
+            return self._condense_blocks(sens, blocks)
+
+    def _condense_blocks(self, sens, blocks):
         n, nx, nth = self.n, self.nx, self.nth
         H = np.zeros((n, n))
         grad = np.zeros(n)
