@@ -546,6 +546,8 @@ def _meta(args) -> dict:
                                 cwd=str(ROOT), timeout=10).stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         commit = "unknown"
+    # a run from an exported copy of the tree (git archive) names its commit here
+    commit = os.environ.get("TRMS_ID_BENCH_COMMIT", commit) if commit == "unknown" else commit
     return {"date": _dt.datetime.now().isoformat(timespec="seconds"), "quick": bool(args.quick),
             "machine": f"{platform.system()} {platform.machine()}", "cpu_count": os.cpu_count(),
             "python": platform.python_version(), "casadi": ca.__version__, "scipy": scipy.__version__,
