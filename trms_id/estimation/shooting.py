@@ -55,6 +55,9 @@ class ExperimentGrid:
         self._U = ca.DM(np.ascontiguousarray(exp.u.T)) if exp.u.shape[1] else ca.DM(0, n)
         self._Y = ca.DM(np.ascontiguousarray(exp.y.T))
         self._C = ca.DM(fns.constants)  # the interval functions' runtime constants (broadcast over intervals)
+        # One MX constant node per array, shared by every function built on this grid: each ``ca.MX(DM)``
+        # stores its own copy (inputs and outputs of 10⁶ samples are 32 MB per copy).
+        self._mx = (ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C))
         self._funcs: dict[str, BufferedFunction] = {}
 
     # --- mapped functions over all intervals ---------------------------------------------
@@ -77,7 +80,7 @@ class ExperimentGrid:
             lam = ca.MX.sym("Lam", nx, K)
             sigma = ca.MX.sym("sigma")
             ins += [lam, sigma]
-        U, Y, C = ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C)
+        U, Y, C = self._mx
         parts = []
         if Kf:
             args = [Xs[:, :Kf], ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M]]
@@ -103,7 +106,7 @@ class ExperimentGrid:
             fns, nx, Kf, M, R = self.fns, self.nx, self.Kf, self.M, self.R
             x0 = ca.MX.sym("x0s", nx)
             th = ca.MX.sym("th", self.nth)
-            U, Y, C = ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C)
+            U, Y, C = self._mx
             nodes, phi, last = [x0], 0, x0
             if Kf:
                 acc = fns.nominal(M).mapaccum("chain", Kf)
