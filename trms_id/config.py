@@ -252,6 +252,13 @@ class EstimationConfig:
     init_nodes: str = "data"
     #: ``estimation.uncertainty``: covariance method and its options (validated by ``_parse_uncertainty``)
     uncertainty: Mapping[str, Any] = field(default_factory=dict)
+    #: physical state ranges {state: {"lower": .., "upper": ..}} added to / overriding the model's
+    state_bounds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    #: solve strategy (EstimationOptions.fallback / on_stall / exact_max_gap) and compiled intervals
+    fallback: bool = True
+    on_stall: str = "single_shooting"
+    exact_max_gap: float = 1e-2
+    compile: bool = False
 
 
 @dataclass(frozen=True)
@@ -704,7 +711,8 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
 def _parse_estimation(v: Any) -> EstimationConfig:
     e = _mapping(v, "estimation")
     allowed = ("method", "shooting_interval", "integrator", "initial_states", "output_weights", "noise_sigma",
-               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "uncertainty")
+               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "uncertainty",
+               "state_bounds", "fallback", "on_stall", "exact_max_gap", "compile")
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
@@ -750,6 +758,12 @@ def _parse_estimation(v: Any) -> EstimationConfig:
         seed=_int(e.get("seed", d.seed), "estimation.seed"),
         init_nodes=_str(e.get("init_nodes", d.init_nodes), "estimation.init_nodes", ("data", "simulation")),
         uncertainty=_parse_uncertainty(e.get("uncertainty")),
+        state_bounds=_parse_state_bounds(e.get("state_bounds")),
+        fallback=_bool(e.get("fallback", d.fallback), "estimation.fallback"),
+        on_stall=_str(e.get("on_stall", d.on_stall), "estimation.on_stall", ("single_shooting", "exact")),
+        exact_max_gap=_number(e.get("exact_max_gap", d.exact_max_gap), "estimation.exact_max_gap", positive=True,
+                              allow_inf=True),
+        compile=_bool(e.get("compile", d.compile), "estimation.compile"),
     )
 
 
@@ -776,6 +790,26 @@ def _parse_uncertainty(v: Any) -> dict:
         out["resamples"] = _int(u["resamples"], f"{path}.resamples", minimum=2)
     if "seed" in u:
         out["seed"] = _int(u["seed"], f"{path}.seed")
+    return out
+
+
+def _parse_state_bounds(v: Any) -> dict[str, dict[str, float]]:
+    """``estimation.state_bounds``: {state: {lower: .., upper: ..}}; state names are checked against the model later."""
+    out = {}
+    for state, spec in _mapping(v, "estimation.state_bounds").items():
+        path = f"estimation.state_bounds.{state}"
+        s = _mapping(spec, path)
+        if not s:
+            raise ConfigError(f"{path}: give lower and/or upper")
+        _keys(s, ("lower", "upper"), path)
+        entry = {k: _number(s[k], f"{path}.{k}", allow_inf=True) for k in ("lower", "upper") if k in s}
+        if entry.get("lower") == math.inf:
+            raise ConfigError(f"{path}.lower: +inf leaves no admissible value")
+        if entry.get("upper") == -math.inf:
+            raise ConfigError(f"{path}.upper: -inf leaves no admissible value")
+        if "lower" in entry and "upper" in entry and not entry["lower"] < entry["upper"]:
+            raise ConfigError(f"{path}.lower: lower ({entry['lower']:g}) must be < upper ({entry['upper']:g})")
+        out[state] = entry
     return out
 
 

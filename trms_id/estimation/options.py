@@ -8,6 +8,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..errors import EstimationError, ModelError
 from ..integrators import IntegratorOptions
 from .uncertainty import UncertaintyOptions
@@ -38,6 +40,9 @@ def linear_solver_available(name: str) -> bool:
         return False
     return probe.stats().get("return_status") != "Invalid_Option"
 
+ON_STALL = ("exact", "single_shooting")
+CURVATURES = ("exact", "secant")
+
 
 @dataclass(frozen=True)
 class EstimationOptions:
@@ -60,6 +65,28 @@ class EstimationOptions:
         With Gauss-Newton: switch to the exact Hessian for the remaining iterations when the KKT
         error stops decreasing (GN converges only linearly, or cycles, when residual or
         constraint curvature is large, e.g. near velocity reversals of a smoothed Coulomb law).
+    exact_max_gap : float
+        Multiple shooting: a Gauss-Newton stall counts only once the largest continuity gap (scaled
+        states) is below this. Far from feasibility the KKT error jumps while the fit still makes
+        progress, and the exact Hessian of the Lagrangian weighs the gaps' curvature with multipliers
+        that are still meaningless (measured on the helicopter discovery config: switching at
+        iteration 5 ran into the iteration limit; waiting for gaps below 1e-3 converged).
+    on_stall : {"single_shooting", "exact"}
+        Multiple shooting with Gauss-Newton, on a stall near feasibility: stop and finish by single
+        shooting from the estimate (default; needs ``fallback``), or switch to the exact Hessian.
+        Near a stiff contact or a stick-slip reversal Gauss-Newton multiple shooting cycles because
+        it ignores the gaps' curvature; single shooting has no gaps, and its Hessian is cheaper
+        than the exact multiple-shooting one (measured on the helicopter configs: 136 s instead of
+        665 s for heli2dof.yaml, 141 s instead of 243 s for the discovery config, same optimum).
+    curvature : {"exact", "secant"}
+        Single shooting with Gauss-Newton, on a stall: switch to the exact Hessian, or add a
+        structured secant (quasi-Newton) estimate of the residual curvature — superlinear
+        convergence at the cost of a Gauss-Newton iteration, where the exact Hessian of a large
+        model costs several (7x on the helicopter model).
+    fallback : bool
+        When the configured shooting method fails from a start, continue from its estimate with the
+        other one (single shooting after multiple shooting, multiple shooting after single shooting)
+        and keep that answer if it converged or reached a lower free-run cost.
     output_weights : mapping output -> float
         Weight 1/sigma^2 of each output's squared residual (units 1/unit^2).
     noise_sigma : mapping output -> float
@@ -81,6 +108,13 @@ class EstimationOptions:
         the simulation.
     threads : int
         Threads evaluating the shooting intervals in parallel (CasADi ``map`` "thread"); 1 = serial.
+    compile : bool
+        Compile the interval functions to C with the system compiler (CasADi code generation; cached
+        on disk, see :mod:`trms_id.estimation.compiled`). About 7x faster interval evaluations —
+        worth it from ~10⁵ samples on; the first fit of a model structure pays the compile time.
+        Falls back to the interpreted functions (logged) when no compiler works.
+    compile_cache : str, optional
+        Folder of the compiled functions (default ``$TRMS_ID_JIT_CACHE`` or ``~/.cache/trms_id/jit``).
     identifiability_tol : float
         Relative singular value of the column-normalised sensitivity matrix below which a
         direction counts as not identifiable.
@@ -89,6 +123,12 @@ class EstimationOptions:
     bound_tol : float
         Relative distance to a bound under which a fitted parameter is flagged ``at_bound`` (when it has
         a standard error, it must also lie closer to the bound than one standard error).
+    state_bounds : mapping state -> {"lower": float, "upper": float}
+        Physical state ranges (model units) overriding or adding to the model's own
+        (``ModelBuilder.state(..., lower=, upper=)``): a tank level >= 0, a lag state within its
+        input range. Honoured at every shooting node (node-variable bounds in multiple shooting,
+        inequality constraints on the simulated nodes in single shooting) and by the estimated
+        initial states; start values outside are projected into the range (logged).
     ipopt_options : mapping
         Extra IPOPT options (names without the ``ipopt.`` prefix), passed through unchanged.
     uncertainty : UncertaintyOptions
@@ -101,6 +141,10 @@ class EstimationOptions:
     integrator: IntegratorOptions = field(default_factory=IntegratorOptions)
     hessian: str = "gauss-newton"
     exact_fallback: bool = True
+    exact_max_gap: float = 1e-2
+    on_stall: str = "single_shooting"
+    curvature: str = "exact"
+    fallback: bool = True
     output_weights: Mapping[str, float] = field(default_factory=dict)
     noise_sigma: Mapping[str, float] = field(default_factory=dict)
     tol: float = 1e-8
@@ -110,9 +154,12 @@ class EstimationOptions:
     seed: int = 0
     init_nodes: str = "data"
     threads: int = 2
+    compile: bool = False
+    compile_cache: str | None = None
     identifiability_tol: float = 1e-6
     weak_tol: float = 1e-3
     bound_tol: float = 1e-4
+    state_bounds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
     uncertainty: UncertaintyOptions = field(default_factory=UncertaintyOptions)
 
@@ -124,6 +171,10 @@ class EstimationOptions:
             fail("method", f"unknown method {self.method!r} (choose from {', '.join(METHODS)})")
         if self.hessian not in HESSIANS:
             fail("hessian", f"unknown Hessian {self.hessian!r} (choose from {', '.join(HESSIANS)})")
+        if self.on_stall not in ON_STALL:
+            fail("on_stall", f"unknown action {self.on_stall!r} (choose from {', '.join(ON_STALL)})")
+        if self.curvature not in CURVATURES:
+            fail("curvature", f"unknown choice {self.curvature!r} (choose from {', '.join(CURVATURES)})")
         if self.init_nodes not in INIT_NODES:
             fail("init_nodes", f"unknown node initialisation {self.init_nodes!r} (choose from {', '.join(INIT_NODES)})")
         for name in ("shooting_interval", "multistart", "threads"):
@@ -138,8 +189,14 @@ class EstimationOptions:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not (math.isfinite(v) and v > 0):
                 fail(name, f"must be a positive number, got {v!r}")
-        if not isinstance(self.exact_fallback, bool):
-            fail("exact_fallback", f"must be true or false, got {self.exact_fallback!r}")
+        if self.compile_cache is not None and not isinstance(self.compile_cache, str):
+            fail("compile_cache", f"must be a folder path, got {self.compile_cache!r}")
+        for name in ("exact_fallback", "fallback", "compile"):
+            if not isinstance(getattr(self, name), bool):
+                fail(name, f"must be true or false, got {getattr(self, name)!r}")
+        v = self.exact_max_gap
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or not v > 0:
+            fail("exact_max_gap", f"must be a positive number (inf: no condition), got {v!r}")
         if not isinstance(self.linear_solver, str) or not self.linear_solver:
             fail("linear_solver", f"must be a solver name, got {self.linear_solver!r}")
         if not isinstance(self.integrator, IntegratorOptions):
@@ -157,6 +214,7 @@ class EstimationOptions:
                 clean[str(k)] = float(v)
             # Plain dict copies (not MappingProxyType) so that options pickle to worker processes.
             object.__setattr__(self, name, clean)
+        object.__setattr__(self, "state_bounds", _clean_state_bounds(self.state_bounds, fail))
         if not isinstance(self.ipopt_options, Mapping):
             fail("ipopt_options", "must be a mapping of IPOPT option names to values")
         object.__setattr__(self, "ipopt_options", dict(self.ipopt_options))
@@ -194,6 +252,55 @@ class EstimationOptions:
             elif isinstance(v, UncertaintyOptions):
                 v = v.to_dict()
             elif isinstance(v, Mapping):
-                v = dict(v)
+                v = {k: dict(x) if isinstance(x, Mapping) else x for k, x in v.items()}
             out[f.name] = v
         return out
+
+
+def _clean_state_bounds(spec: Any, fail) -> dict[str, dict[str, float]]:
+    """Plain-dict copy of ``state_bounds`` with every entry checked (numbers, not NaN, lower < upper)."""
+    if not isinstance(spec, Mapping):
+        fail("state_bounds", "must be a mapping state name -> {lower: ..., upper: ...}")
+    out: dict[str, dict[str, float]] = {}
+    for state, entry in spec.items():
+        where = f"state_bounds.{state}"
+        if not isinstance(entry, Mapping) or not entry:
+            fail(where, f"must be a mapping with lower and/or upper, got {entry!r}")
+        clean = {}
+        for key, v in entry.items():
+            if key not in ("lower", "upper"):
+                fail(f"{where}.{key}", "unknown key (allowed: lower, upper)")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+                fail(f"{where}.{key}", f"must be a number, got {v!r}")
+            v = float(v)
+            # -inf as a lower (+inf as an upper) bound means "unbounded"; the other infinity is nonsense.
+            if (key == "lower" and v == math.inf) or (key == "upper" and v == -math.inf):
+                fail(f"{where}.{key}", f"{v!r} leaves no admissible value")
+            clean[key] = v
+        if "lower" in clean and "upper" in clean and not clean["lower"] < clean["upper"]:
+            fail(f"{where}.lower", f"lower ({clean['lower']:g}) must be < upper ({clean['upper']:g})")
+        out[str(state)] = clean
+    return out
+
+
+def resolve_state_bounds(model, state_bounds: Mapping[str, Mapping[str, float]],
+                         where: str = "options") -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) arrays over ``model.state_names``: the model's bounds overridden by ``state_bounds``.
+
+    Raises :class:`EstimationError` naming ``<where>.state_bounds.<state>[.<field>]`` for an unknown
+    state or an empty range after merging.
+    """
+    lower, upper = model.state_bounds
+    lower, upper = lower.copy(), upper.copy()
+    for state, entry in state_bounds.items():
+        if state not in model.state_names:
+            raise EstimationError(f"{where}.state_bounds.{state}: model {model.name} has no state {state!r} "
+                                  f"(states: {', '.join(model.state_names)})")
+        i = model.state_names.index(state)
+        lower[i] = entry.get("lower", lower[i])
+        upper[i] = entry.get("upper", upper[i])
+        if not lower[i] < upper[i]:
+            field_name = "lower" if "lower" in entry else "upper"
+            raise EstimationError(f"{where}.state_bounds.{state}.{field_name}: the range [{lower[i]:g}, "
+                                  f"{upper[i]:g}] is empty (model bounds merged with the config)")
+    return lower, upper

@@ -54,6 +54,10 @@ class ExperimentGrid:
         self.node_samples = np.arange(self.K) * m
         self._U = ca.DM(np.ascontiguousarray(exp.u.T)) if exp.u.shape[1] else ca.DM(0, n)
         self._Y = ca.DM(np.ascontiguousarray(exp.y.T))
+        self._C = ca.DM(fns.constants)  # the interval functions' runtime constants (broadcast over intervals)
+        # One MX constant node per array, shared by every function built on this grid: each ``ca.MX(DM)``
+        # stores its own copy (inputs and outputs of 10⁶ samples are 32 MB per copy).
+        self._mx = (ca.MX(self._U), ca.MX(self._Y), ca.MX(self._C))
         self._funcs: dict[str, BufferedFunction] = {}
 
     # --- mapped functions over all intervals ---------------------------------------------
@@ -76,18 +80,18 @@ class ExperimentGrid:
             lam = ca.MX.sym("Lam", nx, K)
             sigma = ca.MX.sym("sigma")
             ins += [lam, sigma]
-        U, Y = ca.MX(self._U), ca.MX(self._Y)
+        U, Y, C = self._mx
         parts = []
         if Kf:
             args = [Xs[:, :Kf], ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M]]
             if kind == "exact":
                 args += [lam[:, :Kf], ca.repmat(sigma, 1, Kf)]
-            parts.append(self._map(make(M), Kf)(*args))
+            parts.append(self._map(make(M), Kf)(*args, C))
         if R:
             args = [Xs[:, Kf], th, U[:, Kf * M:], Y[:, Kf * M:]]
             if kind == "exact":
                 args += [lam[:, Kf], sigma]
-            parts.append(make(R)(*args))
+            parts.append(make(R)(*args, C))
         outs = []
         for i in range(len(parts[0])):
             if i in _REDUCED[kind]:
@@ -102,16 +106,16 @@ class ExperimentGrid:
             fns, nx, Kf, M, R = self.fns, self.nx, self.Kf, self.M, self.R
             x0 = ca.MX.sym("x0s", nx)
             th = ca.MX.sym("th", self.nth)
-            U, Y = ca.MX(self._U), ca.MX(self._Y)
+            U, Y, C = self._mx
             nodes, phi, last = [x0], 0, x0
             if Kf:
                 acc = fns.nominal(M).mapaccum("chain", Kf)
-                xf, ph = acc(x0, ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M])
+                xf, ph = acc(x0, ca.repmat(th, 1, Kf), U[:, :Kf * M], Y[:, :Kf * M], ca.repmat(C, 1, Kf))
                 nodes.append(xf)
                 phi = phi + ca.sum2(ph)
                 last = xf[:, Kf - 1]
             if R:
-                _, ph = fns.nominal(R)(last, th, U[:, Kf * M:], Y[:, Kf * M:])
+                _, ph = fns.nominal(R)(last, th, U[:, Kf * M:], Y[:, Kf * M:], C)
                 phi = phi + ph
             X = ca.horzcat(*nodes)[:, :self.K]
             self._funcs["chain"] = BufferedFunction(ca.Function("chain", [x0, th], [X, phi]))
@@ -129,7 +133,7 @@ class ExperimentGrid:
             L = self.M if k < self.Kf else self.R
             s = k * self.M
             start = x if chained else xs[:, k]
-            xf, e = self.fns.residuals(L)(start, th, self._U[:, s:s + L], self._Y[:, s:s + L])
+            xf, e = self.fns.residuals(L)(start, th, self._U[:, s:s + L], self._Y[:, s:s + L], self._C)
             xfs.append(xf)
             es.append(e)
             x = xf
@@ -153,6 +157,13 @@ class LeastSquaresNLP:
     def __init__(self, hessian: str, exact_fallback: bool = True) -> None:
         self.hessian = hessian
         self.exact_fallback = exact_fallback
+        #: a stall counts only while the primal infeasibility is below this
+        self.exact_max_infeasibility = math.inf
+        #: on a Gauss-Newton stall: "exact" (switch the Hessian), "secant" (single shooting: add a
+        #: structured quasi-Newton estimate of the residual curvature) or "stop" (end the solve)
+        self.stall_action = "exact"
+        self.use_secant = False
+        self.stop_requested: int | None = None
         self.use_exact = hessian == "exact"
         self.switched_at: int | None = None
         self._kkt: list[float] = []
@@ -176,29 +187,54 @@ class LeastSquaresNLP:
     def _jacobian(self, out: np.ndarray) -> None:
         raise NotImplementedError
 
+    def constraint_bounds(self) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """(lbg, ubg) of the constraints: equalities (continuity gaps) unless a subclass says otherwise."""
+        return 0.0, 0.0
+
     # --- Hessian choice ------------------------------------------------------------------------
     def reset_hessian(self) -> None:
         """Back to the configured Hessian (called at every start)."""
         self.use_exact = self.hessian == "exact"
         self.switched_at = None
+        self.stop_requested = None
+        self.use_secant = False
         self._kkt = []
+        self._secant_reset()
+
+    def _secant_reset(self) -> None:
+        pass
 
     def observe(self, iteration: int, inf_pr: float, inf_du: float) -> None:
-        """Watch IPOPT's progress; leave Gauss-Newton for the exact Hessian when it stalls.
+        """Watch IPOPT's progress; act when Gauss-Newton stalls.
 
         Gauss-Newton neglects the curvature of the residuals and of the continuity constraints
         (weighted by their multipliers). With stiff nonlinearities such as a smoothed Coulomb law
-        that curvature is large near velocity reversals: GN then converges only linearly or
-        cycles between two iterates close to the optimum. The exact Hessian (about three times the
-        cost per iteration) restores quadratic convergence for the last iterations.
+        or a contact that curvature is large near velocity reversals: GN then converges only
+        linearly or cycles between two iterates close to the optimum. On a stall while the primal
+        infeasibility is below ``exact_max_infeasibility`` the NLP either switches to the exact
+        Hessian (``stall_action = "exact"``; several times the cost per iteration), which restores
+        quadratic convergence for the last iterations, or asks the solver to stop (``"stop"``) so
+        that the caller can finish by single shooting, where the same curvature is that of the
+        objective alone.
         """
         self._kkt.append(max(inf_pr, inf_du))
         w = self.STALL_WINDOW
-        if self.use_exact or not self.exact_fallback or len(self._kkt) < 2 * w:
+        if self.use_exact or self.use_secant or not self.exact_fallback or self.stop_requested is not None \
+                or len(self._kkt) < 2 * w:
             return
-        if min(self._kkt[-w:]) > 0.5 * min(self._kkt[-2 * w:-w]):
-            self.use_exact = True
+        if min(self._kkt[-w:]) > 0.5 * min(self._kkt[-2 * w:-w]) and inf_pr <= self.exact_max_infeasibility:
+            if self.stall_action == "stop":
+                self.stop_requested = iteration
+                log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g, infeasibility %.3g); stopping",
+                         iteration, self._kkt[-1], inf_pr)
+                return
             self.switched_at = iteration
+            if self.stall_action == "secant":
+                self.use_secant = True
+                log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g); adding a secant estimate of "
+                         "the residual curvature", iteration, self._kkt[-1])
+                return
+            self.use_exact = True
             log.info("Gauss-Newton stalled at iteration %d (KKT error %.3g); using the exact Hessian",
                      iteration, self._kkt[-1])
 
@@ -436,17 +472,24 @@ class MultipleShootingNLP(LeastSquaresNLP):
 
 
 class SingleShootingNLP(LeastSquaresNLP):
-    """Variables ``w = [th; free x0 entries of experiment 1 (scaled); ...]``; no constraints.
+    """Variables ``w = [th; free x0 entries of experiment 1 (scaled); ...]``.
 
     Derivatives chain the per-interval sensitivities ``A_k`` (condensing the multiple-shooting
     structure): ``S_{k+1} = A_k [S_k; P]`` with ``S_k = d xs_k / d w_e``. The exact Hessian uses
     the adjoint recursion ``mu_{k-1} = dphi_k/dxs_k + A_k,x^T mu_k`` so that it is the sum of the
     same local Lagrangian Hessians as in multiple shooting.
+
+    With ``state_lower``/``state_upper`` (scaled, ±inf where unbounded) the simulated node states
+    ``xs_k[b]`` (k ≥ 1, b a bounded state) are inequality constraints — the single-shooting form of
+    the node bounds of multiple shooting. Their Jacobian rows are rows of ``S_k``; their
+    multipliers enter the exact Hessian through the same adjoint recursion (``mu_{k-1} +=
+    lam_k``), Gauss-Newton ignores their curvature as it ignores the gaps' in multiple shooting.
     """
 
     def __init__(self, grids: Sequence[ExperimentGrid], nth: int, hessian: str,
                  x0_scaled: Sequence[np.ndarray], free_index: Sequence[Sequence[int]],
-                 exact_fallback: bool = True) -> None:
+                 exact_fallback: bool = True, state_lower: np.ndarray | None = None,
+                 state_upper: np.ndarray | None = None) -> None:
         super().__init__(hessian, exact_fallback)
         self.grids = list(grids)
         self.nth = nth
@@ -459,25 +502,52 @@ class SingleShootingNLP(LeastSquaresNLP):
         for f in self.free_index:
             self.offsets.append(n)
             n += f.size
-        self.n, self.m = n, 0
-        self.jac_sparsity = ca.Sparsity(0, n)
+        lo = np.full(self.nx, -np.inf) if state_lower is None else np.asarray(state_lower, dtype=float)
+        hi = np.full(self.nx, np.inf) if state_upper is None else np.asarray(state_upper, dtype=float)
+        self.bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        nb = self.bounded.size
+        # constraint rows: experiment-major, then node k = 1..K-1, then bounded state
+        self.con_offset, m = [], 0
+        rows, cols = [], []
+        for e, g in enumerate(self.grids):
+            self.con_offset.append(m)
+            nk = (g.K - 1) * nb
+            wcols = np.concatenate([np.arange(nth), self.offsets[e] + np.arange(self.free_index[e].size)])
+            r, c = np.meshgrid(m + np.arange(nk), wcols, indexing="ij")
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            m += nk
+        self.n, self.m = n, m
+        self._lbg = np.tile(lo[self.bounded], m // nb) if nb else np.zeros(0)
+        self._ubg = np.tile(hi[self.bounded], m // nb) if nb else np.zeros(0)
+        if m:
+            self.jac_sparsity, self._jac_pos = ccs_positions(m, n, np.concatenate(rows), np.concatenate(cols))
+        else:
+            self.jac_sparsity, self._jac_pos = ca.Sparsity(0, n), np.zeros(0, np.int64)
         self.hess_sparsity = ca.Sparsity.upper(n)
         self._triu = triu_pairs(n)
         self._nodes: list[np.ndarray] = []
+        self._secant_reset()
+
+    def constraint_bounds(self):
+        return self._lbg, self._ubg
 
     def symbolic(self) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
-        """Reference MX NLP ``(w, f, g, r)`` (g empty) for verifying derivatives."""
+        """Reference MX NLP ``(w, f, g, r)`` (g: the bounded node states) for verifying derivatives."""
         w = ca.MX.sym("w", self.n)
         th = w[:self.nth]
-        rs = []
+        rs, gs = [], []
         for e, g in enumerate(self.grids):
             x0 = ca.MX(ca.DM(self.x0_base[e]))
             o = self.offsets[e]
             for k, i in enumerate(self.free_index[e]):
                 x0[int(i)] = w[o + k]
-            rs.append(g.symbolic(x0, th, chained=True)[1])
+            xf, r = g.symbolic(x0, th, chained=True)
+            rs.append(r)
+            if self.bounded.size and g.K > 1:
+                gs.append(ca.vec(xf[self.bounded.tolist(), :g.K - 1]))
         r = ca.vertcat(*rs)
-        return w, 0.5 * ca.sumsqr(r) / self.n_res, ca.MX(0, 1), r
+        return w, 0.5 * ca.sumsqr(r) / self.n_res, ca.vertcat(*gs) if gs else ca.MX(0, 1), r
 
     def x0(self, w: np.ndarray, e: int) -> np.ndarray:
         """(nx,) scaled initial state of experiment e."""
@@ -490,11 +560,16 @@ class SingleShootingNLP(LeastSquaresNLP):
         th = w[:self.nth]
         phi = 0.0
         self._nodes = []
+        g_out = np.empty(self.m)
+        nb = self.bounded.size
         for e, g in enumerate(self.grids):
             xs, ph = g.chain()(self.x0(w, e), th)
             self._nodes.append(xs.copy())
             phi += float(ph[0])
-        return phi / self.n_res, np.zeros(0)
+            if nb:
+                o = self.con_offset[e]
+                g_out[o:o + (g.K - 1) * nb] = xs.reshape(g.K, self.nx)[1:, self.bounded].ravel()
+        return phi / self.n_res, g_out
 
     def _sensitivities(self, w, nodes=None):
         """Per experiment: nodes, S stack (K, nx, nw_e), GN outputs."""
@@ -512,16 +587,21 @@ class SingleShootingNLP(LeastSquaresNLP):
             nf = self.free_index[e].size
             S = np.zeros((K, nx, nth + nf))
             S[0][self.free_index[e], nth + np.arange(nf)] = 1.0
-            for k in range(K - 1):
-                ak = A3[k]
-                S[k + 1] = ak[:nx].T @ S[k]
-                S[k + 1][:, :nth] += ak[nx:].T
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging free run: inf/NaN, IPOPT backs off
+                for k in range(K - 1):
+                    ak = A3[k]
+                    S[k + 1] = ak[:nx].T @ S[k]
+                    S[k + 1][:, :nth] += ak[nx:].T
             out.append({"A3": A3, "S": S, "hxx": hxx.copy(), "hxt": hxt.copy(), "htt": htt.copy(),
                         "gx": gx.copy(), "gt": gt.copy(), "phi": float(phi[0]), "xs": xs})
         return out
 
     def _condense(self, sens, blocks=None):
         """Gauss-Newton (or given local Hessian blocks) reduced to w: (H (n×n), grad (n,)), unnormalised."""
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging free run gives inf/NaN blocks
+            return self._condense_blocks(sens, blocks)
+
+    def _condense_blocks(self, sens, blocks):
         n, nx, nth = self.n, self.nx, self.nth
         H = np.zeros((n, n))
         grad = np.zeros(n)
@@ -557,27 +637,70 @@ class SingleShootingNLP(LeastSquaresNLP):
         return {"grad": grad / self.n_res, "H": H, "sens": sens}
 
     def _jacobian(self, out):
-        pass
+        nb = self.bounded.size
+        if not nb:
+            return
+        vals = []
+        for e, s in enumerate(self._der["sens"]):
+            # rows xs_k[b] for k >= 1: S[k][b, :] (dense over theta and this experiment's x0 entries)
+            vals.append(s["S"][1:, self.bounded, :].reshape(-1))
+        out[self._jac_pos] = np.concatenate(vals)
+
+    def _secant_reset(self) -> None:
+        self._S = np.zeros((self.n, self.n))
+        self._secant_prev: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _secant(self, w: np.ndarray, d: dict) -> np.ndarray:
+        """Structured quasi-Newton estimate of the residual curvature ``S ≈ Σ r_i ∇²r_i`` (unnormalised).
+
+        Gauss-Newton keeps ``JᵀJ`` exact and drops ``S``; on large-residual problems (real data with
+        model error) it then converges only linearly. ``S`` is learnt from successive iterates with the
+        structured secant condition ``S s = y - JᵀJ s``, ``y = ∇f₊ - ∇f`` (the gradient change not
+        explained by ``JᵀJ``), by symmetric rank-one updates with NL2SOL's sizing (Dennis, Gay &
+        Welsch 1981): at the cost of one Gauss-Newton iteration, not of an exact Hessian.
+        """
+        grad = d["grad"] * self.n_res
+        prev = self._secant_prev
+        if prev is not None and not np.array_equal(prev[0], w):
+            step = w - prev[0]
+            y = grad - prev[1] - d["H"] @ step
+            sSs = float(step @ self._S @ step)
+            if sSs > 0:
+                self._S *= min(1.0, abs(float(step @ y)) / sSs)
+            v = y - self._S @ step
+            den = float(v @ step)
+            if abs(den) > 1e-8 * np.linalg.norm(v) * np.linalg.norm(step):
+                self._S += np.outer(v, v) / den
+        self._secant_prev = (np.array(w, copy=True), grad.copy())
+        return self._S
 
     def _hessian(self, w, lam_f, lam_g, out):
         d = self.derivatives(w)
-        if not self.use_exact:
-            H = d["H"]
+        sigma = lam_f / self.n_res
+        if self.use_secant:
+            H = (d["H"] + self._secant(w, d)) * sigma
+        elif not self.use_exact:
+            H = d["H"] * sigma
         else:
             th = w[:self.nth]
-            nx = self.nx
+            nx, nb = self.nx, self.bounded.size
             blocks = []
             for e, (g, s) in enumerate(zip(self.grids, d["sens"])):
                 K = g.K
-                gx = s["gx"].reshape(K, nx)
+                # adjoint of the node states: objective (weighted by sigma) plus the multipliers of the
+                # node-state bound constraints, which act on xs_k like an extra node gradient
+                gx = sigma * s["gx"].reshape(K, nx)
+                if nb:
+                    o = self.con_offset[e]
+                    gx[1:, self.bounded] += lam_g[o:o + (K - 1) * nb].reshape(K - 1, nb)
                 mu = np.zeros((K, nx))
                 for k in range(K - 1, 0, -1):
                     mu[k - 1] = gx[k] + s["A3"][k][:nx] @ mu[k]
-                hxx, hxt, htt = g.function("exact")(s["xs"], th, mu.ravel(), 1.0)
+                hxx, hxt, htt = g.function("exact")(s["xs"], th, mu.ravel(), sigma)
                 blocks.append((hxx.copy(), hxt.copy(), htt.copy()))
             H, _ = self._condense(d["sens"], blocks)
         r, c = self._triu
-        out[:] = H[r, c] * (lam_f / self.n_res)
+        out[:] = H[r, c]
 
     def fisher(self, w: np.ndarray, nodes: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         """Unnormalised Gauss-Newton matrix J^T J, gradient J^T r and SSR = |r|^2 at w (scaled variables).
