@@ -505,8 +505,30 @@ class EstimationProblem:
         label = alt_method.replace("_", " ")
         if accept:
             message = (f"{message} ({self.options.method.replace('_', ' ')}); continued by {label}: {message2}")
-            return back, message, history + tuple(alt_rec.history), phases
-        message = f"{message}; {label} from its estimate did not improve it ({message2})"
+            w, history = back, history + tuple(alt_rec.history)
+        else:
+            message = f"{message}; {label} from its estimate did not improve it ({message2})"
+        if multiple and status == "Gauss_Newton_Stalled" and not success2:
+            # Single shooting did not finish what Gauss–Newton began (a flat valley: a parameter
+            # combination the data do not determine, where single shooting crawls). Multiple shooting
+            # goes on from the best point so far with the exact Hessian, the strategy before the handover.
+            t_ex = time.perf_counter()
+            nlp.stall_action = "exact"
+            try:
+                w3, status3, iters3, success3, message3 = self._run_ipopt(
+                    nlp, solver, rec, np.clip(w, lbw, ubw), lbw, ubw, s, progress, iters + iters2, t_ex)
+            finally:
+                nlp.stall_action = "stop"
+            cost3 = self._cost(nlp, w3)
+            success3 = success3 and math.isfinite(cost3)
+            best_cost = phases[-1].cost if accept else cost
+            accept3 = success3 or (math.isfinite(cost3) and (not math.isfinite(best_cost) or cost3 < best_cost))
+            phases.append(PhaseRecord("multiple_shooting", status3, iters3, cost3, success3,
+                                      time.perf_counter() - t_ex, accept3))
+            if accept3:
+                message = f"{message}; multiple shooting with the exact Hessian from there: {message3}"
+                return w3, message, history + tuple(rec.history), phases
+            message = f"{message}; multiple shooting with the exact Hessian did not improve it ({message3})"
         return w, message, history, phases
 
     def _run_ipopt(self, nlp, solver, rec, w0, lbw, ubw, s, progress, offset, t_start):

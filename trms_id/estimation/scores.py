@@ -23,7 +23,8 @@ CHUNK = 128
 
 
 def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
-    """One-sample step ``(acc = [xs; vec S], th, u, y) -> (acc_next, score)`` of an experiment type."""
+    """One-sample step ``(acc = [xs; vec S], th, u, y, c) -> (acc_next, score)`` of an experiment type
+    (``c``: the interval functions' runtime constants, :attr:`IntervalFunctions.constants`)."""
     f1 = fns.residuals(1)
     sym = fns.sym
     nx, nth = fns.nx, fns.nth
@@ -33,9 +34,10 @@ def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
     th = sym.sym("th", nth)
     u = sym.sym("u", nu, 1)
     y = sym.sym("y", fns.ny, 1)
+    c = sym.sym("c", fns.nc, 1)
     xs = acc[:nx]
     S = ca.reshape(acc[nx:], nx, nw)
-    xf, e = f1(xs, th, u, y)
+    xf, e = f1(xs, th, u, y, c)
     v = ca.vertcat(xs, th)
     A = ca.jacobian(xf, v)
     E = ca.jacobian(e, v)
@@ -43,7 +45,7 @@ def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
     S_next = ca.mtimes(A[:, :nx], S) + (ca.mtimes(A[:, nx:], P) if nth else 0)
     Je = ca.mtimes(E[:, :nx], S) + (ca.mtimes(E[:, nx:], P) if nth else 0)
     score = ca.mtimes(Je.T, e)
-    return ca.Function("score_step", [acc, th, u, y], [ca.vertcat(xf, ca.vec(S_next)), score])
+    return ca.Function("score_step", [acc, th, u, y, c], [ca.vertcat(xf, ca.vec(S_next)), score])
 
 
 def sample_scores(nlp: SingleShootingNLP, w: np.ndarray) -> list[np.ndarray]:
@@ -84,9 +86,10 @@ def sample_scores(nlp: SingleShootingNLP, w: np.ndarray) -> list[np.ndarray]:
         U = np.pad(U, ((0, 0), (0, n_pad)))
         Y = np.pad(np.ascontiguousarray(g.exp.y.T), ((0, 0), (0, n_pad)))
         TH = ca.repmat(ca.DM(th), 1, CHUNK)
+        C = ca.repmat(ca.DM(fns.constants), 1, CHUNK)
         parts = []
         for k in range(0, N + n_pad, CHUNK):
-            accs, sc = run(acc, TH, U[:, k:k + CHUNK], Y[:, k:k + CHUNK])
+            accs, sc = run(acc, TH, U[:, k:k + CHUNK], Y[:, k:k + CHUNK], C)
             acc = accs[:, -1]
             parts.append(np.asarray(sc, dtype=float))
         sc = np.hstack(parts)[:, :N].T  # (N, nw)
