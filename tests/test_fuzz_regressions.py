@@ -141,7 +141,7 @@ def _raise_in(monkeypatch, target: str, exc: BaseException) -> None:
 @pytest.mark.parametrize("where, exc, code, status, text", [
     ("trms_id.estimation.EstimationProblem.solve", KeyboardInterrupt(), 130, "interrupted", "SIGINT"),
     ("trms_id.estimation.EstimationProblem.solve", Terminated(), 143, "interrupted", "SIGTERM"),
-    ("trms_id.pipeline.evaluate", DataError("held-out data broke"), 2, "error", "held-out data broke"),
+    ("trms_id.pipeline.fitting.evaluate", DataError("held-out data broke"), 2, "error", "held-out data broke"),
     ("trms_id.reporting.fit_report.write_fit_outputs", OSError(28, "No space left on device"), None, "error",
      "No space left"),
 ], ids=["sigint", "sigterm", "trms-id-error-after-solve", "os-error-writing-outputs"])
@@ -446,7 +446,7 @@ def test_regress_without_golden_file_says_so_before_fitting(ws, tmp_path, capsys
     def no_fit(*a, **k):
         raise AssertionError("regress fitted before checking its golden files")
 
-    monkeypatch.setattr(pipeline, "run_fit", no_fit)
+    monkeypatch.setattr(pipeline.regressing, "run_fit", no_fit)
     path = _write(ws, name="regress.yaml")
     assert main(["regress", str(path), "--golden", str(tmp_path / "none"), "--quiet"]) == 2
     assert "create it with --update" in capsys.readouterr().err
