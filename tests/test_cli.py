@@ -103,7 +103,11 @@ def test_solver_failure_exits_1_and_keeps_folder(tmp_path, emps_data, capsys):
     run = tmp_path / "run"
     assert json.loads((run / "status.json").read_text())["status"] == "failed"
     res = json.loads((run / "result.json").read_text())
-    assert res["success"] is False and res["solver"]["iterations"] <= 1
+    assert res["success"] is False
+    # max_iter bounds every phase of the solve strategy (the configured method, then its fallback)
+    phases = res["starts"][0]["phases"]
+    assert phases and all(ph["iterations"] <= 1 for ph in phases)
+    assert res["solver"]["iterations"] == sum(ph["iterations"] for ph in phases)
 
 
 @pytest.mark.parametrize(

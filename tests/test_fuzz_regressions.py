@@ -98,7 +98,12 @@ def _status(folder: Path) -> dict:
 def test_base_config_fits(ws, tmp_path, capsys):
     code, err, out = _fit(ws, tmp_path, capsys)
     assert code == 0, err
-    assert _status(out)["status"] == "converged" and _status(out)["warnings"] == []
+    status = _status(out)
+    assert status["status"] == "converged"
+    # the only warnings are the fit's own judgement (a friction coefficient driven to its bound on 2 s of data):
+    # nothing else was logged as a warning on the way
+    judged = json.loads((out / "result.json").read_text(encoding="utf-8"))["judgement"]["warnings"]
+    assert set(status["warnings"]) <= set(judged)
 
 
 # --- item 1: bounds widened in the config survive the solve ------------------------------------------------

@@ -285,11 +285,17 @@ def test_two_row_and_constant_output_datasets_are_refused_naming_the_dataset(tmp
     full = make_synthetic(emps_model, inputs={"u": {"type": "sine", "amplitude": 1.0, "frequency": 0.5}},
                           true_params=EMPS_TRUTH, duration=2.0, dt=0.01, name="emps_base")
     const = _variant(full, tmp_path, "emps_constant_q", q=np.full(full.n, 0.0123))
-    cfg = _emps_config(tmp_path, [emps_data[0], const])
+    cfg = _emps_config(tmp_path, [const])
     assert main(["fit", str(cfg), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "data.train[1]: output 'q' of dataset emps_constant_q is exactly constant (0.0123 over 201 samples)" in err
+    assert ("data.train[0] (emps_constant_q: 0.0123 over 201 samples): output 'q' is exactly constant in every "
+            "training record") in err
     assert not (tmp_path / "run").exists() or not (tmp_path / "run" / "result.json").exists()
+    # constant in one record of two (an axis held still in one run, or a sensor dead there): fitted, with a warning
+    cfg = _emps_config(tmp_path, [emps_data[0], const])
+    main(["fit", str(cfg), "--quiet"])
+    status = json.loads((tmp_path / "run" / "status.json").read_text())
+    assert any("output q is exactly constant in data.train[1] (emps_constant_q" in w for w in status["warnings"])
 
 
 def test_fifteen_row_dataset_is_unreliable_with_the_undetermined_direction_named(tmp_path, emps_model, capsys):

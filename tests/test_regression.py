@@ -8,7 +8,7 @@ import yaml
 
 from trms_id.cli import main
 from trms_id.data import read_dataset, write_dataset
-from trms_id.regression import compare_to_golden, golden_from_result
+from trms_id.regression import GOLDEN_FORMAT, compare_to_golden, golden_from_result
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden"
@@ -159,5 +159,5 @@ def test_update_shows_a_diff_and_missing_golden_is_an_error(tmp_path, capsys):
     assert "create it with --update" in capsys.readouterr().err
     assert main(["regress", str(path), "--golden", str(gdir), "--update", "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "updated" in out and '+  "format": "trms-id-golden-1"' in out
+    assert "updated" in out and f'+  "format": "{GOLDEN_FORMAT}"' in out
     assert main(["regress", "--golden", str(gdir), "--quiet"]) == 0

@@ -360,6 +360,11 @@ def test_model_effects_round_trip_through_the_config_and_the_run_folder(tmp_path
     effects = [{"kind": "friction.coulomb", "role": "velocity", "state": "v", "viscous": False, "width": 0.001},
                {"kind": "output.offset", "role": "output", "output": "q"}]
     cfg_path = _fit_config(tmp_path, plain_file, effects)
+    # the data start at rest at q = 0: with a free q(0) an output offset would be exactly confounded with it
+    # (the fit is then rightly 'unreliable'); fixed initial states make the offset identifiable
+    raw = yaml.safe_load(cfg_path.read_text())
+    raw["estimation"]["initial_states"] = {"default": "fixed"}
+    cfg_path.write_text(yaml.safe_dump(raw))
     cfg = load_config(cfg_path)
     assert [dict(e) for e in cfg.model.effects] == effects and cfg.model.to_dict()["effects"] == effects
     model = model_from_config(cfg.model)

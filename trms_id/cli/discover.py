@@ -26,7 +26,8 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     from ..config import load_config
     from ..discovery import DiscoveryOptions, ModelSpec, discover
     from ..models.registry import load_system_file
-    from ..pipeline import apply_parameter_config, estimation_options, load_data, model_from_config, resolved_config
+    from ..pipeline import (apply_parameter_config, check_data_support, estimation_options, load_data,
+                            model_from_config, resolved_config)
     from ..reporting.discovery_report import write_discovery
     from ..reporting.run_folder import create_run_folder, write_status, write_yaml
 
@@ -34,6 +35,7 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     model = model_from_config(cfg.model)
     params = apply_parameter_config(model.parameters, cfg.parameters, model.name)
     loaded = load_data(cfg, model)
+    check_data_support(cfg, model, params, loaded)
     est = estimation_options(cfg)
     system = load_system_file(cfg.model.file) if cfg.model.file is not None else cfg.model.name
     spec = ModelSpec(system, dict(cfg.model.terms or {}), tuple(dict(a) for a in (cfg.model.add or ())),

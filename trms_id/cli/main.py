@@ -126,18 +126,27 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _sigterm_raises() -> Iterator[None]:
     """While a command runs, SIGTERM raises :class:`Terminated` in the main thread (as SIGINT raises
     KeyboardInterrupt), so run folders get their final status and clusters are shut down."""
-    def handler(signum, frame):  # noqa: ARG001 — the signal module's signature
-        raise Terminated()
+    from .. import interrupts
+
+    def on_term(signum, frame):  # noqa: ARG001 — the signal module's signature
+        raise interrupts.record(Terminated())
+
+    def on_int(signum, frame):  # noqa: ARG001
+        raise interrupts.record(KeyboardInterrupt())
 
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
+        previous = signal.signal(signal.SIGTERM, on_term)
+        previous_int = signal.signal(signal.SIGINT, on_int)
     except ValueError:  # not the main thread (e.g. main() called from a worker thread): leave it alone
         yield
         return
+    interrupts.clear()
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
+        interrupts.clear()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,7 @@ from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_states
 from .bootstrap import refit_draws
+from .. import interrupts
 from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings
 from .experiment import Experiment
 from .freerun import free_run, metrics
@@ -565,6 +566,7 @@ class EstimationProblem:
             raise rec.error
         if nlp.interrupted is not None:
             raise nlp.interrupted
+        interrupts.reraise_pending()  # a signal that CasADi caught inside the solve
         if nlp.last_error is not None:
             message += f" (evaluation error: {type(nlp.last_error).__name__}: {nlp.last_error})"
         if nlp.switched_at is not None:

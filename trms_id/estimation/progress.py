@@ -101,6 +101,13 @@ class IterationRecorder(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        try:
+            return self._eval()
+        except BaseException as exc:  # an interrupt landing in this callback: stop the solve, re-raised after it
+            self.error = exc
+            return [1]
+
+    def _eval(self):
         if self.solver is None:
             return [0]
         its = self.solver.stats().get("iterations", {})

@@ -288,6 +288,8 @@ class LoadedData:
     experiments: dict[str, list] = field(default_factory=dict)
     continuations: dict[str, Continuation] = field(default_factory=dict)
     joined: dict[str, tuple[str, int]] = field(default_factory=dict)
+    #: experiment name -> the config path of its data entry (``data.train[0]``), for messages
+    sources: dict[str, str] = field(default_factory=dict)
 
 
 def _continuation(name: str, prev, exp, where: str) -> Continuation:
@@ -379,10 +381,11 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
                     free = ()  # carried from the predecessor, not estimated
                 exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
                                  outputs=outputs, x0=x0, x0_free=free)
-                for j, other in enumerate(loaded.experiments[split]):
-                    if other.name == exp.name:
-                        raise ConfigError(f"{where}: experiment name {exp.name!r} is already used in data.{split}; "
-                                          f"give one of them its own name (e.g. name: {exp.name}_{i})")
+                if exp.name in loaded.sources and loaded.sources[exp.name].startswith(f"data.{split}["):
+                    raise ConfigError(f"{where}: experiment name {exp.name!r} is already used by "
+                                      f"{loaded.sources[exp.name]}; give one of them its own name "
+                                      f"(e.g. name: {exp.name}_{i})")
+                loaded.sources.setdefault(exp.name, where)
                 loaded.datasets[split].append(ds)
                 loaded.experiments[split].append(exp)
                 order.append((split, exp, src, where))
@@ -443,7 +446,6 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
             log.info("training experiments %s joined by continue_from into %s", ", ".join(e.name for e in chain),
                      joined.name)
         loaded.experiments["train"] = new_train
-    _check_shooting_grid(cfg, loaded)
     return loaded
 
 
@@ -459,8 +461,9 @@ def _check_shooting_grid(cfg: FitConfig, loaded: LoadedData) -> None:
     for split, exps in loaded.experiments.items():
         for exp in exps:
             if e.shooting_interval >= exp.n:
+                where = loaded.sources.get(exp.name, f"the {split} experiment")
                 raise ConfigError(f"estimation.shooting_interval: {e.shooting_interval} samples is not shorter than "
-                                  f"the {split} experiment {exp.name} ({exp.n} samples); one interval would span the "
+                                  f"{where} ({exp.name}, {exp.n} samples); one interval would span the "
                                   "whole record. Use fewer samples per interval, or estimation.method: "
                                   "single_shooting")
 
@@ -469,20 +472,32 @@ def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loade
                        per_experiment: Sequence[str] = ()) -> None:
     """Refuse training data that cannot support the unknowns, before any work (DataError naming the datasets).
 
-    * an output column that is exactly constant in a training record (a dead sensor, a wrong column
-      or a scale of 0: it carries no information about the dynamics);
+    * a measured output that is exactly constant in every training record (a dead sensor, a wrong
+      column or a scale of 0: it carries no information about the dynamics). Constant in some records
+      only is legitimate — an axis held still in those runs (the pitch of a yaw-only helicopter run) —
+      and is logged;
     * no more residuals (samples × measured outputs, over the training records) than unknowns
       (free parameters, per-experiment ones once per record, plus the estimated initial states):
-      the fit would interpolate, with no degree of freedom left to judge it.
+      the fit would interpolate, with no degree of freedom left to judge it;
+    * multiple-shooting intervals at least as long as a record (:func:`_check_shooting_grid`).
     """
     train = loaded.experiments.get("train", [])
-    for i, exp in enumerate(train):
+    constant: dict[str, list[tuple[str, float, int]]] = {}
+    measured: dict[str, int] = {}
+    for exp in train:
         for j, o in enumerate(exp.outputs):
             col = exp.y[:, j]
+            measured[o] = measured.get(o, 0) + 1
             if col.size and np.all(col == col[0]):
-                raise DataError(f"data.train[{i}]: output {o!r} of dataset {exp.name} is exactly constant "
-                                f"({col[0]:g} over {col.size} samples): it carries no information to fit; check the "
-                                f"column mapping and scale (data.columns.{o}) or leave {o} out of data.outputs")
+                constant.setdefault(o, []).append((exp.name, float(col[0]), col.size))
+    for o, recs in constant.items():
+        where = ", ".join(f"{loaded.sources.get(n, n)} ({n}: {v:g} over {k} samples)" for n, v, k in recs)
+        if len(recs) == measured[o]:
+            raise DataError(f"{where}: output {o!r} is exactly constant in every training record: it carries no "
+                            f"information to fit; check the column mapping and scale (data.columns.{o}) or leave "
+                            f"{o} out of data.outputs")
+        log.warning("output %s is exactly constant in %s: a sensor dead there, a wrong column, or an axis held "
+                    "still in that run", o, where)
     n_res = sum(exp.n * len(exp.outputs) for exp in train)
     n_shared = sum(1 for p in params if p.vary and p.name not in per_experiment)
     n_own = len(per_experiment) * len(train)
@@ -494,6 +509,7 @@ def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loade
                         f"({n_shared + n_own} free parameters + {n_x0} estimated initial states): the data cannot "
                         f"support the fit; use longer records, fewer free parameters (vary: false) or fixed "
                         f"initial states (estimation.initial_states)")
+    _check_shooting_grid(cfg, loaded)
 
 
 def continued_initial_state(model: Model, params: ParameterSet, loaded: LoadedData, name: str,
