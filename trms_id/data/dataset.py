@@ -424,14 +424,19 @@ def _header(path: Path, first: bytes) -> list[str]:
     header = line[:-1].split(",") if line.endswith("\r") else line.split(",")
     if header[0] != "t":
         raise DataError(f"{path}: line 1: the first column must be 't' (time in s), got {header[0]!r}")
+    _check_column_names(header, f"{path}: line 1")
+    return header
+
+
+def _check_column_names(header: list[str], where: str) -> None:
+    """Column names must be identifiers (they become signal names) and appear once."""
     seen: set[str] = set()
     for name in header:
         if not name.isidentifier():
-            raise DataError(f"{path}: line 1: column name {name!r} is not an identifier")
+            raise DataError(f"{where}: column name {name!r} is not an identifier")
         if name in seen:
-            raise DataError(f"{path}: line 1: column {name!r} appears twice")
+            raise DataError(f"{where}: column {name!r} appears twice")
         seen.add(name)
-    return header
 
 
 def _read_csv(path: Path) -> tuple[list[str], list[np.ndarray]]:
@@ -549,13 +554,7 @@ def _read_parquet(path: Path) -> tuple[list[str], list[np.ndarray]]:
     header = list(table.column_names)
     if not header or header[0] != "t":
         raise DataError(f"{path}: the first column must be 't' (time in s), got {header[:1]}")
-    seen: set[str] = set()
-    for name in header:
-        if not name.isidentifier():
-            raise DataError(f"{path}: column name {name!r} is not an identifier")
-        if name in seen:
-            raise DataError(f"{path}: column {name!r} appears twice")
-        seen.add(name)
+    _check_column_names(header, str(path))
     if table.num_rows == 0:
         raise DataError(f"{path}: has no data rows")
     out = []
