@@ -442,6 +442,50 @@ def test_null_refit_exposes_an_escape_from_a_bad_nominal():
     assert not r2.accepted and any("the nominal improved" in x for x in r2.reasons), r2.reasons
 
 
+@pytest.mark.slow
+def test_queued_null_refits_give_the_outcome_of_waiting_for_them():
+    """The loop queues a passing candidate's null refit while other refits run (FitRunner.submit): the judged
+    refit is the one the batch-then-null order gives, the queued job is not run twice, and a queued null refit
+    that is no longer needed is dropped. The stopped-nominal case of the test above: its null refit improves."""
+    from dataclasses import replace
+
+    from trms_id.discovery import DiscoveryOptions
+    from trms_id.discovery.acceptance import Baseline
+    from trms_id.discovery.loop import _null_job, _null_refits, _refit
+    from trms_id.discovery.ranking import Candidate
+    from trms_id.discovery.refit import FitJob, FitRunner, run_fit_job
+    from trms_id.effects import TRMS_EFFECTS
+
+    sc = make_scenario(None, seed=0, control="white")
+    est = estimation_options()
+    sig = {"alpha_h": 1e-3}
+    far = sc.parameters
+    for p in sc.parameters.free():
+        far = far.updated(p.name, value=float(np.clip(3.0 * p.value, p.lower, p.upper)))
+    splits = {k: tuple(v) for k, v in sc.splits.items()}
+    stopped = run_fit_job(FitJob("nominal", NOMINAL, far, splits, replace(est, max_iter=0), sig))
+    base = Baseline(NOMINAL, NOMINAL.build(), stopped.result, stopped.evaluation, stopped.tests, "nominal fit", sig)
+    eff = TRMS_EFFECTS["D1h"]
+    new = [p.name for p in NOMINAL.with_added(eff.spec()).build().parameters if p.name not in sc.parameters.names]
+    cand = Candidate(eff, {}, tuple(new), (0.0,), 0.1, 1.0, 0.01, True, np.zeros(0))
+    opt = DiscoveryOptions(workers=2)
+    with FitRunner(1) as serial:
+        (r,) = _refit([cand], base, splits, est, sig, opt, serial, 1)
+        forced = replace(r, accepted=True, passed_rules=True, reasons=())
+        (ref,), ref_better = _null_refits([forced], base, splits, est, sig, opt, serial)
+    with FitRunner(2) as runner:
+        assert runner.parallel
+        queued = {cand.effect.name: runner.submit([_null_job(base, forced, splits, est, sig, opt)])[0],
+                  "not needed": runner.submit([_null_job(base, forced, splits, est, sig, opt)])[0]}
+        ran = runner.jobs_run
+        (got,), better = _null_refits([forced], base, splits, est, sig, opt, runner, queued)
+        assert runner.jobs_run == ran  # the queued null refit was used, not run again
+    assert (better is None) == (ref_better is None) and better is not None
+    assert float(better[0].result.cost) == pytest.approx(float(ref_better[0].result.cost), rel=1e-9)
+    assert got.accepted == ref.accepted and got.reasons == ref.reasons
+    assert got.null.cost == pytest.approx(ref.null.cost, rel=1e-9) and got.null.improved_nominal
+
+
 def _cand(name, score, r2, decoy=False):
     from trms_id.discovery.ranking import Candidate
 

@@ -388,21 +388,23 @@ def _interval_sim(model: Model, step: ca.Function, fy: ca.Function, M: int, nw: 
 def _tikhonov(Jw: np.ndarray, Jx: np.ndarray, b: np.ndarray, M: int, lambdas: Sequence[float]):
     """min ‖b − Jw·w − Jx·δx‖² + λ·M·‖w‖² with δx unpenalised; λ by the discrepancy principle (‖r‖²/n ≈ 1)."""
     n = b.size
-    if Jx.shape[1]:
-        with threadpool_limits(1):
-            q, _ = np.linalg.qr(Jx)
-        proj = lambda a: a - q @ (q.T @ a)  # noqa: E731 - project out the free initial states
-    else:
-        q = np.zeros((n, 0))
-        proj = lambda a: a  # noqa: E731
-    A = proj(Jw)
-    bb = proj(b)
-    # Eigen-decomposition of the Gram matrix AᵀA = V·diag(s²)·Vᵀ (one BLAS-3 product; a thin SVD of the tall A costs
-    # several times more): w(λ) = V·g/(s² + λM) with g = Vᵀ·Aᵀ·b, and the residual in a form without 1/s.
+    # Eigen-decomposition of the Gram matrix AᵀA = V·diag(s²)·Vᵀ of A = P·Jw, P = I − q·qᵀ projecting out the free
+    # initial states (one BLAS-3 product; a thin SVD of the tall A costs several times more): w(λ) = V·g/(s² + λM)
+    # with g = Vᵀ·Aᵀ·b, and the residual in a form without 1/s. A itself is never formed: AᵀA = JwᵀJw − CᵀC with
+    # C = qᵀ·Jw (P is a symmetric projector), which halves the cost of the tall products.
     with threadpool_limits(1):  # dense products of a few hundred columns: threaded BLAS only contends for cores
-        s2, V = np.linalg.eigh(A.T @ A)
+        if Jx.shape[1]:
+            q, _ = np.linalg.qr(Jx)
+            C = q.T @ Jw
+            bb = b - q @ (q.T @ b)
+            gram = Jw.T @ Jw - C.T @ C
+        else:
+            bb = b
+            gram = Jw.T @ Jw
+        s2, V = np.linalg.eigh(gram)
+        atb = Jw.T @ bb  # = Aᵀ·P·b, since P·bb = bb
     s2 = np.clip(s2, 0.0, None)
-    g = V.T @ (A.T @ bb)
+    g = V.T @ atb
     b2 = float(bb @ bb)
 
     def solve(lv: float):

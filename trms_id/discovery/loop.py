@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import replace
 from typing import Any, Mapping, Sequence
 
@@ -27,6 +28,7 @@ from .evaluation import SPLITS, noise_levels, run_residual_tests
 from .options import DiscoveryOptions
 from .ranking import Ranking, rank_candidates, refit_order
 from .refit import FitJob, FitOutcome, FitRunner, null_start, peak_memory_mb, run_fit_job, start_parameters
+from .refit import done as _completed_pending
 from .result import DiscoveryResult, Iteration, NominalRoute, StepRecord
 from .retest import Addition, retest_additions
 from .spec import ModelSpec
@@ -62,10 +64,15 @@ def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
 
 
 def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOptions, sigma, options, runner,
-                steps: list) -> tuple[FitOutcome, list[NominalRoute], float]:
+                steps: list, defer: bool = False):
     """The nominal at its best: the configured start, a continuation when it stops short, a multistart when suspect.
 
-    Returns ``(best outcome, routes, wall time of the configured-start fit)``.
+    Returns ``(best outcome, routes as (label, outcome) pairs, wall time of the configured-start fit, deferred)``.
+    With ``defer`` on a parallel ``runner``, the multistart of a *usable* nominal with parameters at bounds is
+    queued on the pool rather than waited for: ``deferred`` is then ``(label, handle)`` and the loop settles it
+    (:func:`_settle`) before its first decision, redoing the first iteration from the multistart's optimum when
+    that is better — the same outcome as waiting, with the multistart running next to the first refits.
+    ``deferred`` is None otherwise.
     """
     lags = options.lags
     job = FitJob("nominal fit", spec, params, splits, replace(est, multistart=options.nominal_starts), sigma, lags)
@@ -83,15 +90,25 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
     if not first.ok:
         steps.append(StepRecord("nominal fit", "failed", first.error or "no result", -1, first.wall_time))
     suspect = not best.usable or bool(best.ok and _at_bounds(best.result))
+    deferred = None
     if suspect and options.suspect_starts > options.nominal_starts:
         start = best.result.parameters if best.ok else params
-        ms = run_fit_job(replace(job, label="nominal multistart", start=start,
-                                 options=replace(est, multistart=options.suspect_starts, seed=est.seed)))
+        ms_job = replace(job, label="nominal multistart", start=start,
+                         options=replace(est, multistart=options.suspect_starts, seed=est.seed))
         why = "did not converge" if not best.usable else "parameters at bounds"
-        routes.append((f"multistart ({options.suspect_starts} starts; the nominal {why})", ms))
-        if _better(best, ms):
-            best = ms
-    return best, [_route(label, oc, oc is best) for label, oc in routes], t_nominal
+        label = f"multistart ({options.suspect_starts} starts; the nominal {why})"
+        if defer and best.usable and runner is not None and runner.parallel:
+            deferred = (label, runner.submit([ms_job])[0])
+        else:
+            ms = run_fit_job(ms_job)
+            routes.append((label, ms))
+            if _better(best, ms):
+                best = ms
+    return best, routes, t_nominal, deferred
+
+
+def _routes(pairs, used: FitOutcome) -> list[NominalRoute]:
+    return [_route(label, oc, oc is used) for label, oc in pairs]
 
 
 def _baseline(spec: ModelSpec, oc: FitOutcome, source: str, sigma) -> Baseline:
@@ -195,17 +212,27 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
 def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner, t_start,
           resize=None):
     initial_names = tuple(a.name for a in active)
-    nominal_oc, routes, t_nominal = fit_nominal(spec, params0, splits, est, sigma, options, runner, steps)
+    nominal_oc, route_pairs, t_nominal, deferred = fit_nominal(spec, params0, splits, est, sigma, options, runner,
+                                                               steps, defer=True)
     model0 = spec.build()
-    if resize is not None and nominal_oc.usable:
-        run = nominal_oc.result.experiments[0].free_run
-        if run is not None and np.all(np.isfinite(run.x)):
-            library = resize(run.x)
-            if options.library is not None:
-                library = library.subset(options.library)
+
+    def sized(lib, oc):
+        if resize is not None and oc.usable:
+            run = oc.result.experiments[0].free_run
+            if run is not None and np.all(np.isfinite(run.x)):
+                lib = resize(run.x)
+                if options.library is not None:
+                    lib = lib.subset(options.library)
+        return lib
+
+    unsized = library
+    library = sized(unsized, nominal_oc)
+    nominal_used = nominal_oc  # the outcome the nominal routes mark as used
 
     def finish(verdict, base, first_base, iterations, accepted, ambiguous="", separating="", unexplained=False,
                dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None):
+        if deferred is not None:  # pragma: no cover - every exit of the first iteration settles it
+            deferred[1].cancel()
         runner.close()
         nom = first_base
         return DiscoveryResult(
@@ -215,7 +242,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             base.evaluation if base is not None else nominal_oc.evaluation, tuple(iterations), tuple(accepted),
             tuple(ambiguous), separating, sigma, sigma_source,
             final_tests if final_tests is not None else (base.tests if base is not None else {}), unexplained,
-            options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps), tuple(routes),
+            options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps),
+            tuple(_routes(route_pairs, nominal_used)),
             tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
             tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail)
 
@@ -242,6 +270,26 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
 
     base = _baseline(spec, nominal_oc, "nominal fit", sigma)
     first_base = base
+
+    def settle() -> bool:
+        """Wait for a deferred nominal multistart; True when it is better (the first iteration is then redone
+        from it, exactly as if it had been waited for before the iteration began)."""
+        nonlocal deferred, nominal_oc, nominal_used, base, first_base, library
+        if deferred is None:
+            return False
+        label, handle = deferred
+        deferred = None
+        ms = handle.outcome()
+        route_pairs.append((label, ms))
+        if not _better(nominal_oc, ms):
+            return False
+        log.info("the nominal multistart ended lower (training cost %.6g < %.6g): first iteration redone",
+                 float(ms.result.cost), float(nominal_oc.result.cost))
+        nominal_oc = nominal_used = ms
+        base = first_base = _baseline(spec, ms, "nominal fit", sigma)
+        library = sized(unsized, ms)
+        return True
+
     iterations: list[Iteration] = []
     accepted: list[Refit] = []
     accepted_at: list[int] = []
@@ -255,8 +303,11 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     it = 0
     while True:
         t_it = time.perf_counter()
+        n_steps = len(steps)
         tests = base.tests
         det = combine(tests, options.alpha)
+        if (not det.detected or it == options.max_additions) and settle():
+            continue
         if not tests:
             steps.append(StepRecord("residual tests", "failed", "no finite training residual", it))
         if not det.detected or it == options.max_additions:
@@ -291,6 +342,9 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         for name, why in ranking.skipped:
             steps.append(StepRecord(f"score of {name}", "failed", why, it))
         cands = list(ranking.candidates)
+        if not cands and settle():
+            del steps[n_steps:]  # records of the iteration redone
+            continue
         if not cands:
             end = "no_candidates"
             iterations.append(Iteration(it, det, tests, force, (), (), None, (), "", time.perf_counter() - t_it,
@@ -300,7 +354,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         at_bounds = bool(_at_bounds(base.result))
         first, rest = refit_order(cands, options, at_bounds)
         n_tests = max(ranking.columns_scored, len(first))
-        refits = _refit(first, base, splits, est, sigma, options, runner, n_tests)
+        speculative: dict = {}
+        refits = _refit(first, base, splits, est, sigma, options, runner, n_tests, speculative)
         # more candidates while the time budget allows (refits are cheap where the nominal is)
         budget = options.refit_budget * t_nominal
         spent = sum(r.wall_time for r in refits) / max(options.workers, 1)
@@ -308,11 +363,16 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         room = min(len(rest), options.max_refits - len(refits),
                    int((budget - spent) / per) if per > 0 and math.isfinite(per) else 0)
         if room > 0:
-            refits += _refit(rest[:room], base, splits, est, sigma, options, runner, n_tests)
+            refits += _refit(rest[:room], base, splits, est, sigma, options, runner, n_tests, speculative)
+        if settle():
+            for p in speculative.values():
+                p.cancel()
+            del steps[n_steps:]
+            continue
         # --- null refits: is the gain reachable without the effect? -------------------------------------------
         better = None
         if options.null_refit:
-            refits, better = _null_refits(refits, base, splits, est, sigma, options, runner)
+            refits, better = _null_refits(refits, base, splits, est, sigma, options, runner, speculative)
         if better is not None:
             note = (f"iteration {it}: the nominal improved — the null refit of {better[1]} (nominal restarted from "
                     f"its optimum without the effect) ended at training cost {float(better[0].result.cost):.6g} "
@@ -420,9 +480,9 @@ def _as_outcome(r: Refit) -> FitOutcome:
     return FitOutcome(r.candidate.effect.name, r.result, r.evaluation, r.tests, r.error, r.wall_time)
 
 
-def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner, n_tests: int) -> list[Refit]:
-    """Refit every candidate (in parallel) from the nominal optimum and its regression estimate; assess each."""
-    jobs, built = [], []
+def _refit_jobs(cands, base: Baseline, splits, est, sigma, options) -> list[tuple[Any, ModelSpec, Any, FitJob]]:
+    """(candidate, augmented spec, augmented model, refit job) of every candidate that builds."""
+    out = []
     for c in cands:
         aug_spec = base.spec.with_added(c.entry())
         try:
@@ -431,29 +491,76 @@ def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner
             log.warning("candidate %s no longer builds: %s", c.effect.name, exc)
             continue
         P = start_parameters(aug.parameters, base.result.parameters, c.parameters, c.estimate)
-        jobs.append(FitJob(f"refit with {c.effect.name}", aug_spec, P, splits, est, sigma, options.lags))
-        built.append((c, aug_spec, aug))
-    outcomes = runner.run(jobs)
-    return [assess(c, s, m, oc, base, options, n_tests) for (c, s, m), oc in zip(built, outcomes)]
+        out.append((c, aug_spec, aug, FitJob(f"refit with {c.effect.name}", aug_spec, P, splits, est, sigma,
+                                             options.lags)))
+    return out
 
 
-def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, options, runner):
+def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner, n_tests: int,
+           speculate: dict | None = None) -> list[Refit]:
+    """Refit every candidate (in parallel) from the nominal optimum and its regression estimate; assess each.
+
+    With ``speculate`` (a dict, on a parallel runner), the null refit of every candidate that passes is queued
+    as soon as its refit is assessed, while the other refits still run; the handles are stored in
+    ``speculate`` by candidate name for :func:`_null_refits`, which uses those it needs and drops the rest.
+    Outcomes and order are those of refitting the batch and then the null refits (every fit is deterministic
+    and independent of the others); only the idle time of the workers goes.
+    """
+    built = _refit_jobs(cands, base, splits, est, sigma, options)
+    if speculate is None or not runner.parallel:
+        outcomes = runner.run([b[3] for b in built])
+        return [assess(c, s, m, oc, base, options, n_tests) for (c, s, m, _), oc in zip(built, outcomes)]
+    pending = runner.submit([b[3] for b in built])
+    out: list[Refit | None] = [None] * len(built)
+    left = set(range(len(built)))
+    while left:
+        wait([pending[i].future for i in left], return_when=FIRST_COMPLETED)
+        for i in sorted(i for i in left if pending[i].done()):
+            left.discard(i)
+            c, s, m, _ = built[i]
+            r = assess(c, s, m, pending[i].outcome(), base, options, n_tests)
+            out[i] = r
+            if options.null_refit and r.accepted:
+                speculate[c.effect.name] = runner.submit([_null_job(base, r, splits, est, sigma, options)])[0]
+    return out  # type: ignore[return-value]
+
+
+def _null_job(base: Baseline, r: Refit, splits, est, sigma, options) -> FitJob:
+    return FitJob(f"null refit of {r.candidate.effect.name}", base.spec,
+                  null_start(base.result.parameters, r.result.parameters), splits, est, sigma, options.lags)
+
+
+def _null_refits(refits: list[Refit], base: Baseline, splits, est, sigma, options, runner,
+                 speculative: Mapping[str, Any] | None = None):
     """Null refits of every passing candidate; returns (refits with their null results, better nominal or None).
+
+    ``speculative``: null refits already queued by :func:`_refit` (candidate name -> handle), used where
+    they are needed and cancelled where not.
 
     A null refit "improves the nominal" when its training fit is better than the baseline's by a significant
     likelihood-ratio test (the acceptance test's effective sample sizes, one degree of freedom, level ``alpha``,
     no multiplicity: the question is whether the nominal is at its best, not whether an effect exists).
     """
+    speculative = dict(speculative or {})
     passing = [r.val_after for r in refits if r.accepted]
     if not passing:
+        for p in speculative.values():
+            p.cancel()
         return refits, None
     # candidates that can still be chosen or tie: within ambiguity_max of the best passing validation error
     cut = min(passing) * (1.0 + options.ambiguity_max)
     todo = [i for i, r in enumerate(refits) if r.accepted and r.val_after <= cut]
-    jobs = [FitJob(f"null refit of {refits[i].candidate.effect.name}", base.spec,
-                   null_start(base.result.parameters, refits[i].result.parameters), splits, est, sigma, options.lags)
-            for i in todo]
-    outcomes = runner.run(jobs)
+    names = [refits[i].candidate.effect.name for i in todo]
+    for name in set(speculative) - set(names):
+        speculative.pop(name).cancel()
+    missing = [i for i, n in zip(todo, names) if n not in speculative]
+    if missing and speculative:
+        queued = runner.submit([_null_job(base, refits[i], splits, est, sigma, options) for i in missing])
+    else:
+        queued = [_completed_pending(oc) for oc in
+                  runner.run([_null_job(base, refits[i], splits, est, sigma, options) for i in missing])]
+    speculative.update({refits[i].candidate.effect.name: q for i, q in zip(missing, queued)})
+    outcomes = [speculative[n].outcome() for n in names]
     out = list(refits)
     better = None
     for i, oc in zip(todo, outcomes):

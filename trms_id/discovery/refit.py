@@ -14,7 +14,7 @@ import math
 import multiprocessing
 import pickle
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
@@ -80,8 +80,46 @@ def run_fit_job(job: FitJob) -> FitOutcome:
                           peak_mb=_vm_hwm_mb())
 
 
+class Pending:
+    """A submitted :class:`FitJob`: its future, and the job itself to run it here when the pool breaks."""
+
+    def __init__(self, runner: "FitRunner", job: FitJob, future: Future) -> None:
+        self.runner, self.job, self.future = runner, job, future
+
+    def done(self) -> bool:
+        return self.future.done()
+
+    def cancel(self) -> None:
+        """Drop a job whose outcome is no longer needed (a running one finishes and is ignored)."""
+        self.future.cancel()
+
+    def outcome(self) -> FitOutcome:
+        """The job's outcome (waits for it); a broken pool refits it in this process."""
+        try:
+            out = self.future.result()
+        except (BrokenProcessPool, OSError, pickle.PicklingError) as exc:
+            log.warning("refit worker pool failed (%s); refitting %s in this process", exc, self.job.label)
+            self.runner._broken()
+            out = run_fit_job(self.job)
+            self.future = _completed(out)
+        self.runner._note_peak(out)
+        return out
+
+
+def _completed(outcome: FitOutcome) -> Future:
+    f: Future = Future()
+    f.set_result(outcome)
+    return f
+
+
 class FitRunner:
-    """Runs fit jobs serially or on a lazily started process pool of ``workers`` processes."""
+    """Runs fit jobs serially or on a lazily started process pool of ``workers`` processes.
+
+    :meth:`run` runs a batch and returns its outcomes; :meth:`submit` queues jobs and returns at once
+    (:class:`Pending` handles), so the loop can keep both workers busy — a null refit queued as soon as its
+    candidate's refit passes, the nominal multistart next to the first refits — instead of waiting for the
+    slowest job of each batch.
+    """
 
     def __init__(self, workers: int = 1) -> None:
         self.workers = int(workers)
@@ -96,17 +134,33 @@ class FitRunner:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    @property
+    def parallel(self) -> bool:
+        """Jobs run in worker processes (more than one worker, and the pool has not failed)."""
+        return self.workers > 1 and not self._pool_failed
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def run(self, jobs: Sequence[FitJob]) -> list[FitOutcome]:
-        """Outcomes in the order of ``jobs``."""
+    def _broken(self) -> None:
+        self._pool_failed = True
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+    def _note_peak(self, out: FitOutcome) -> None:
+        if math.isfinite(out.peak_mb) and not (math.isfinite(self.worker_peak_mb) and
+                                               self.worker_peak_mb >= out.peak_mb):
+            self.worker_peak_mb = out.peak_mb
+
+    def submit(self, jobs: Sequence[FitJob]) -> list[Pending]:
+        """Queue ``jobs`` on the pool (run them here at once when it cannot be used); handles in job order."""
         jobs = list(jobs)
         self.jobs_run += len(jobs)
-        if self.workers <= 1 or len(jobs) <= 1 or self._pool_failed:
-            return [run_fit_job(j) for j in jobs]
+        if not self.parallel:
+            return [Pending(self, j, _completed(run_fit_job(j))) for j in jobs]
         # Two solver processes on two cores: each one evaluates its shooting intervals on one thread.
         jobs = [replace(j, options=replace(j.options, threads=1)) for j in jobs]
         try:
@@ -114,22 +168,23 @@ class FitRunner:
         except (pickle.PicklingError, TypeError, AttributeError) as exc:
             log.info("refits run in this process (the model does not pickle: %s)", exc)
             self._pool_failed = True
-            return [run_fit_job(j) for j in jobs]
+            return [Pending(self, j, _completed(run_fit_job(j))) for j in jobs]
         try:
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
-            futures = [self._pool.submit(run_fit_job, j) for j in jobs]
-            out = [f.result() for f in futures]
-            peaks = [o.peak_mb for o in out if math.isfinite(o.peak_mb)]
-            if peaks:
-                self.worker_peak_mb = max(peaks + ([self.worker_peak_mb] if math.isfinite(self.worker_peak_mb)
-                                                   else []))
-            return out
-        except (BrokenProcessPool, OSError, pickle.PicklingError) as exc:
+            return [Pending(self, j, self._pool.submit(run_fit_job, j)) for j in jobs]
+        except (BrokenProcessPool, OSError, RuntimeError) as exc:
             log.warning("refit worker pool failed (%s); refitting in this process", exc)
-            self._pool_failed = True
-            self.close()
+            self._broken()
+            return [Pending(self, j, _completed(run_fit_job(j))) for j in jobs]
+
+    def run(self, jobs: Sequence[FitJob]) -> list[FitOutcome]:
+        """Outcomes in the order of ``jobs`` (a single job runs in this process: nothing to run meanwhile)."""
+        jobs = list(jobs)
+        if len(jobs) <= 1 or not self.parallel:
+            self.jobs_run += len(jobs)
             return [run_fit_job(j) for j in jobs]
+        return [p.outcome() for p in self.submit(jobs)]
 
 
 def _context():
@@ -197,3 +252,22 @@ def peak_memory_mb(runner: "FitRunner | None" = None) -> dict[str, float]:
     if runner is not None and math.isfinite(runner.worker_peak_mb):
         out["largest_worker"] = runner.worker_peak_mb
     return out
+
+
+def done(outcome: FitOutcome) -> "_Done":
+    """A handle of an outcome already computed (the interface of :class:`Pending`)."""
+    return _Done(outcome)
+
+
+class _Done:
+    def __init__(self, outcome: FitOutcome) -> None:
+        self._outcome = outcome
+
+    def done(self) -> bool:
+        return True
+
+    def cancel(self) -> None:
+        pass
+
+    def outcome(self) -> FitOutcome:
+        return self._outcome
