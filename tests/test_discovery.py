@@ -486,6 +486,35 @@ def test_queued_null_refits_give_the_outcome_of_waiting_for_them():
     assert got.null.cost == pytest.approx(ref.null.cost, rel=1e-9) and got.null.improved_nominal
 
 
+@pytest.mark.slow
+def test_parallel_loop_gives_the_serial_outcome_with_a_deferred_multistart():
+    """With two workers the loop queues the suspect nominal's multistart next to the first iteration and null
+    refits next to the other refits; verdict, routes, ranking and refits are those of the serial loop. The
+    nominal is made suspect by an upper bound on the cable stiffness below its fitted value (at a bound)."""
+    from dataclasses import replace
+
+    from trms_id.discovery import discover
+
+    sc = make_scenario("T2", 10.0, seed=0)
+    start = sc.parameters.updated("k_cable", upper=1e-3, value=5e-4)
+    runs = {}
+    for workers in (1, 2):
+        opts = replace(discovery_options(), workers=workers, max_additions=1, library=("T2", "T1h", "D1h"), top_k=2)
+        runs[workers] = discover(sc.spec, start, sc.splits, estimation_options(), opts)
+    serial, parallel = runs[1], runs[2]
+    assert any(b["name"] == "k_cable" for b in serial.at_bounds), serial.at_bounds
+    assert [r.route for r in serial.nominal_routes] == [r.route for r in parallel.nominal_routes]
+    assert any("multistart" in r.route for r in parallel.nominal_routes)
+    for a, b in zip(serial.nominal_routes, parallel.nominal_routes):
+        assert a.used == b.used and a.cost == pytest.approx(b.cost, rel=1e-8)
+    assert (parallel.verdict, parallel.found) == (serial.verdict, serial.found)
+    assert [c.effect.name for c in parallel.first_ranking] == [c.effect.name for c in serial.first_ranking]
+    for i_s, i_p in zip(serial.iterations, parallel.iterations):
+        assert [(r.candidate.effect.name, r.accepted, r.reasons) for r in i_s.refits] == \
+            [(r.candidate.effect.name, r.accepted, r.reasons) for r in i_p.refits]
+        assert [r.null is None for r in i_s.refits] == [r.null is None for r in i_p.refits]
+
+
 def _cand(name, score, r2, decoy=False):
     from trms_id.discovery.ranking import Candidate
 
