@@ -99,13 +99,21 @@ def markdown(result: dict) -> str:
              "the same run. Wall time from process start to exit; peak memory is `ru_maxrss` of the command's "
              "process tree. The loop ratio is discover's own figure (`discovery.json` `performance`): the "
              "discovery loop's wall time over the nominal fit inside it. Target: discover/fit ≤ 4×.", "",
+             "The command ratio includes what both commands pay once (Python start-up and imports, loading the "
+             "recordings, building the model, the report and its plots), so it is lower than the loop ratio; "
+             "where only the command ratio meets the target, the loop itself does not. Timings are from a machine "
+             "shared with other jobs (load 5–9 on 2 cores during the committed run): compare ratios, not seconds.",
+             "",
              "| case | fit s | discover s | discover/fit | target ≤ 4× | loop ratio | fit peak MiB | discover peak MiB "
              "| verdict | refits |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["cases"]:
         d = r.get("discovery", {})
         ratio = r["ratio_discover_over_fit"]
         refits = sum(i["refits"] for i in d.get("iterations", []))
+        lr0 = d.get("loop_ratio_to_nominal_fit")
         ok = "met" if ratio is not None and ratio <= 4.0 else "**missed**"
+        if ok == "met" and lr0 is not None and lr0 > 4.0:
+            ok = "met by the command ratio only; **missed** by the loop"
         if r["fit"]["exit_code"] != 0 or r["discover"]["exit_code"] not in (0, 1):
             ok += f" (exit codes fit {r['fit']['exit_code']}, discover {r['discover']['exit_code']})"
         lr = d.get("loop_ratio_to_nominal_fit")
@@ -140,7 +148,12 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
     ap.add_argument("--out", default=str(ROOT / "benchmarks"), help="folder of discovery_speed.json/.md")
     ap.add_argument("--work", help="folder of the run folders and logs (default: a temporary folder)")
+    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md next to JSON from it (no runs)")
     args = ap.parse_args(argv)
+    if args.render:
+        src = Path(args.render)
+        src.with_suffix(".md").write_text(markdown(json.loads(src.read_text())))
+        return 0
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="discovery_speed_"))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip() or "unknown"
