@@ -244,15 +244,23 @@ def diverged(y_meas: np.ndarray, y_sim: np.ndarray | None, multiple: float = DIV
 
 
 def ljung_box_p(residual: np.ndarray, lags: int = WHITENESS_LAGS) -> float:
-    """Ljung–Box p-value of a residual series (statsmodels ``acorr_ljungbox``); NaN if it cannot be computed."""
-    from statsmodels.stats.diagnostic import acorr_ljungbox
+    """Ljung–Box p-value of a residual series; NaN if it cannot be computed.
+
+    Q = N(N+2)·Σ_k r_k²/(N−k), k = 1..lags, referred to χ²(lags), with the autocorrelations r_k from an
+    FFT (statsmodels ``acf(fft=True)``): ``acorr_ljungbox`` computes them directly, at a cost quadratic
+    in the record length (seconds per output on a 10⁴-sample record, more than the fit itself).
+    """
+    from scipy import stats
+    from statsmodels.tsa.stattools import acf
 
     e = np.asarray(residual, dtype=float).ravel()
     if e.size < 8 or not np.all(np.isfinite(e)) or np.std(e) == 0.0:
         return math.nan
     lags = int(max(1, min(lags, e.size // 4)))
-    table = acorr_ljungbox(e, lags=[lags])
-    return float(np.asarray(table["lb_pvalue"])[-1])
+    n = e.size
+    r = acf(e, nlags=lags, fft=True)[1:]
+    q = n * (n + 2) * float(np.sum(r ** 2 / (n - np.arange(1, lags + 1))))
+    return float(stats.chi2.sf(q, lags))
 
 
 def output_baselines(y_meas: Sequence[np.ndarray], y_fit: Sequence[np.ndarray | None],
