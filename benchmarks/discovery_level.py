@@ -61,6 +61,7 @@ DT = 0.02  # s
 N = 750  # samples
 ALPHA = 0.01
 STRENGTH = 3.0
+STRONG = 10.0  # a strong effect: a statistic whose variance comes from the null residual must not lose it
 INPUT = {"type": "sine", "amplitude": 5.0, "frequency": 0.2}
 FIXED = ("J_tr", "B_tr", "k_th", "k_fhn")
 DELAY_SAMPLES = 2  # truth of the Ljung–Box case: 0.04 s tail-input delay (s = 2.7 on the clean record)
@@ -79,8 +80,18 @@ ROWS: dict[str, tuple[dict, str]] = {
 }
 TARGET_ROWS = ("white", "ar1_0.9", "mix_0.995", "drift")  # the issue's target rows (≤ 2 % each)
 
-FULL = {"null": 500, "power": 200, "delay": 150}
-QUICK = {"null": 50, "power": 20, "delay": 0}
+#: runs per (row, kind). The four target rows keep ≥ 500 nulls; on this 2-core machine shared with other jobs
+#: (≈ 1 s per nested pair of fits, one worker) the non-target rows, the power rows and the delay case are cut to fit
+#: ~70 min (they were 500 / 150 / 30 / 100 in the plan).
+FULL = {"null": 500, "power": 100, "strong": 30, "delay": 50}
+FULL_OTHER_ROWS = {"null": 100, "power": 30, "strong": 10}  # mix_0.9 and walk: not target rows
+#: --quick (CI, < 2 min): the first seeds of the full run, so every p-value must equal the committed one.
+QUICK = {"null": 10, "power": 5, "strong": 3, "delay": 0}
+QUICK_ROWS = TARGET_ROWS  # --quick: the target rows' nulls, power on white only
+#: seed bases per kind. The statistic was designed on development runs with seeds 1000+ (null), 5000+ (power),
+#: 7000+ (strong), 9000+ (delay); the committed numbers use these fresh seeds, never looked at before.
+SEEDS = {"null": 21000, "power": 25000, "strong": 27000, "delay": 29000}
+ADJUSTED = ALPHA / 20  # a family of 20 scored columns (discover scores 17–37 on the TRMS/gyro cases)
 
 
 # --- one Monte-Carlo run (worker side) -------------------------------------------------------------
@@ -111,6 +122,7 @@ def _setup() -> dict:
                             threads=1)
     _CACHE.update(integ=integ, m0=m0, alts={"cubic": m_cubic, "lag": m_lag}, P0=P0, t=t, u=u, est=est)
     _CACHE["k3"] = _size_cubic(STRENGTH)
+    _CACHE["k3_strong"] = _size_cubic(STRONG)
     return _CACHE
 
 
@@ -173,6 +185,7 @@ def run_one(job: tuple[str, str, int]) -> dict:
     m0 = c["m0"]
     truth, params, delay, alt = {"null": (m0, {}, 0, "cubic"),
                                  "power": (c["alts"]["cubic"], {"k3_cable": c["k3"]}, 0, "cubic"),
+                                 "strong": (c["alts"]["cubic"], {"k3_cable": c["k3_strong"]}, 0, "cubic"),
                                  "delay": (m0, {}, DELAY_SAMPLES, "lag")}[kind]
     yn = _synthetic(truth, params, delay, ROWS[row][0], seed)
     exp = Experiment("train", c["t"], c["u"][:, None], yn[:, None], ("alpha_h",),
@@ -245,23 +258,25 @@ def default_config() -> dict:
 #: sensitivity table: label -> lr_test options (or the pre-issue-13 lag-1 statistic)
 SENSITIVITY: tuple[tuple[str, dict], ...] = (
     ("lag-1 AR(1) ESS, χ² (before issue 13)", {"lag1": True}),
-    ("no correction (white), χ²", {"basis": "residual", "method": "newey_west", "bandwidth_rule": 0,
+    ("no correction (white), χ²", {"basis": "alternative", "method": "newey_west", "bandwidth_rule": 0,
                                   "reference": "chi2"}),
-    ("residual · prewhiten AR(AIC), F (default)", {"basis": "residual", "method": "prewhiten"}),
-    ("residual · prewhiten AR(AIC), χ²", {"basis": "residual", "method": "prewhiten", "reference": "chi2"}),
-    ("residual · prewhiten AR(1), F", {"basis": "residual", "method": "prewhiten", "order": 1}),
-    ("residual · prewhiten AR(3), F", {"basis": "residual", "method": "prewhiten", "order": 3}),
-    ("residual · prewhiten AR(10), F", {"basis": "residual", "method": "prewhiten", "order": 10}),
-    ("residual · Newey–West, NW94 bandwidth, F", {"basis": "residual", "method": "newey_west",
-                                                  "bandwidth_rule": "nw1994"}),
-    ("residual · Newey–West, Andrews bandwidth, F", {"basis": "residual", "method": "newey_west"}),
-    ("residual · Newey–West, L = 75 (N/10), F", {"basis": "residual", "method": "newey_west", "bandwidth_rule": 75}),
-    ("residual · batch means, 5 batches, F", {"basis": "residual", "method": "batch_means", "batches": 5}),
-    ("residual · batch means, 10 batches, F", {"basis": "residual", "method": "batch_means", "batches": 10}),
-    ("residual · batch means, 30 batches, F", {"basis": "residual", "method": "batch_means", "batches": 30}),
+    ("alternative · prewhiten AR(AIC), F (default)", {"basis": "alternative", "method": "prewhiten"}),
+    ("alternative · prewhiten AR(AIC), χ²", {"basis": "alternative", "method": "prewhiten", "reference": "chi2"}),
+    ("alternative · prewhiten AR(1), F", {"basis": "alternative", "method": "prewhiten", "order": 1}),
+    ("alternative · prewhiten AR(3), F", {"basis": "alternative", "method": "prewhiten", "order": 3}),
+    ("alternative · prewhiten AR(10), F", {"basis": "alternative", "method": "prewhiten", "order": 10}),
+    ("alternative · Newey–West, NW94 bandwidth, F", {"basis": "alternative", "method": "newey_west",
+                                                     "bandwidth_rule": "nw1994"}),
+    ("alternative · Newey–West, Andrews bandwidth, F", {"basis": "alternative", "method": "newey_west"}),
+    ("alternative · Newey–West, L = 75 (N/10), F", {"basis": "alternative", "method": "newey_west",
+                                                    "bandwidth_rule": 75}),
+    ("alternative · batch means, 5 batches, F", {"basis": "alternative", "method": "batch_means", "batches": 5}),
+    ("alternative · batch means, 10 batches, F", {"basis": "alternative", "method": "batch_means", "batches": 10}),
+    ("alternative · batch means, 30 batches, F", {"basis": "alternative", "method": "batch_means", "batches": 30}),
+    ("restored at q(1 %) · prewhiten AR(AIC), F", {"basis": "restored", "restore_alpha": 1e-2}),
+    ("restored at q(0.1 %) · prewhiten AR(AIC), F", {"basis": "restored", "restore_alpha": 1e-3}),
+    ("null residual · prewhiten AR(AIC), F", {"basis": "null", "method": "prewhiten"}),
     ("score · prewhiten AR(AIC), F", {"basis": "score", "method": "prewhiten"}),
-    ("score · prewhiten AR(AIC), χ²", {"basis": "score", "method": "prewhiten", "reference": "chi2"}),
-    ("score · Newey–West, Andrews bandwidth, F", {"basis": "score", "method": "newey_west"}),
     ("score · batch means, 5 batches, F", {"basis": "score", "method": "batch_means", "batches": 5}),
 )
 
@@ -274,13 +289,15 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
     for v in by.values():
         v.sort(key=lambda r: r["seed"])
     cfg = default_config()
-    out: dict[str, Any] = {"default": cfg, "level": {}, "power": {}, "ljung_box": {}, "sensitivity": {}, "fits": {}}
+    out: dict[str, Any] = {"default": cfg, "level": {}, "power": {}, "power_strong": {}, "delay": {}, "ljung_box": {},
+                           "sensitivity": {}, "fits": {}}
     for (row, kind), rs in sorted(by.items()):
         ps = [p_value(r, cfg) for r in rs]
         rej = [p < ALPHA for p in ps]
         veto = [a and r["q1"] < r["q0"] for a, r in zip(rej, rs)]
-        key = "level" if kind == "null" else ("power" if kind == "power" else "delay")
-        out.setdefault(key, {})[row] = {**rate(ps), "first_seeds": _first_counts(rs, rej)}
+        key = {"null": "level", "power": "power", "strong": "power_strong", "delay": "delay"}[kind]
+        out.setdefault(key, {})[row] = {**rate(ps), "adjusted": rate(ps, ADJUSTED),
+                                        "first_seeds": _first_seeds(rs, ps)}
         out["ljung_box"][f"{row}/{kind}"] = {"lr_rejects": int(sum(rej)), "lr_and_q_falls": int(sum(veto)),
                                              "q_falls": int(sum(r["q1"] < r["q0"] for r in rs)), "runs": len(rs)}
         out["fits"][f"{row}/{kind}"] = {
@@ -288,27 +305,48 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
             "alternative_failed": int(sum(not r["success1"] for r in rs)),
             "null_refit_better": int(sum(r["null_refit"] for r in rs)),
             "wall_time_mean_s": float(np.mean([r["wall"] for r in rs]))}
-        if sensitivity and kind in ("null", "power"):
+        if sensitivity and kind in ("null", "power", "strong"):
             for label, c in SENSITIVITY:
                 out["sensitivity"].setdefault(label, {"options": c})[f"{row}/{kind}"] = rate([p_value(r, c) for r in rs])
     return out
 
 
-def _first_counts(rs: list[dict], rej: list[bool]) -> dict:
-    """Rejections among the first QUICK seeds (what --quick reruns), for the CI comparison."""
-    n = QUICK["null"] if rs and rs[0]["kind"] == "null" else QUICK["power"]
-    return {"runs": min(n, len(rs)), "rejections": int(sum(rej[:n]))}
+def _first_seeds(rs: list[dict], ps: list[float]) -> dict:
+    """The first QUICK seeds of a case (what --quick reruns): their seeds, white LR and default p-values, so that
+    CI can check the rerun run by run, not only by count."""
+    n = min(QUICK[rs[0]["kind"]] if rs else 0, len(rs))
+    return {"runs": n, "rejections": int(sum(p < ALPHA for p in ps[:n])), "seeds": [int(r["seed"]) for r in rs[:n]],
+            "p": [float(p) for p in ps[:n]], "lr_white": [_lr_white(r) for r in rs[:n]]}
+
+
+def _lr_white(run: Mapping) -> float | None:
+    """N·log(RSS₀/RSS₁) of a stored run (None when a fit diverged): a fingerprint of the two fits themselves."""
+    rss0, rss1 = float(np.sum(run["e0"] ** 2)), float(np.sum(run["e1"] ** 2))
+    if not (math.isfinite(rss0) and math.isfinite(rss1) and rss0 > 0 and rss1 > 0):
+        return None
+    return float(run["e0"].size * math.log(rss0 / rss1))
 
 
 # --- driver ----------------------------------------------------------------------------------------
 
-def jobs(counts: Mapping[str, int]) -> list[tuple[str, str, int]]:
-    out = []
-    for row in ROWS:
-        out += [(row, "null", 1000 + i) for i in range(counts["null"])]
-        out += [(row, "power", 5000 + i) for i in range(counts["power"])]
+def jobs(counts: Mapping[str, int], quick: bool = False,
+         other: Mapping[str, int] | None = None) -> list[tuple[str, str, int]]:
+    """The Monte-Carlo jobs (row, kind, seed), target-row nulls first and interleaved across rows, so that a run
+    cut short still has equal counts on every target row; ``other`` overrides the counts of non-target rows."""
+    other = counts if other is None else other
+    rows = [r for r in ROWS if not quick or r in QUICK_ROWS]
+    out = [(row, "null", SEEDS["null"] + i) for i in range(counts["null"]) for row in TARGET_ROWS if row in rows]
+    for row in TARGET_ROWS:
+        for kind in ("power", "strong"):
+            if quick and row != "white":
+                continue
+            out += [(row, kind, SEEDS[kind] + i) for i in range(counts[kind])]
     for row in ("white", "mix_0.9"):
-        out += [(row, "delay", 9000 + i) for i in range(counts["delay"])]
+        if row in rows:
+            out += [(row, "delay", SEEDS["delay"] + i) for i in range(counts["delay"])]
+    for row in rows:
+        if row not in TARGET_ROWS:
+            out += [(row, kind, SEEDS[kind] + i) for kind in ("null", "power", "strong") for i in range(other[kind])]
     return out
 
 
@@ -341,7 +379,7 @@ def _save(path: Path, done: Mapping) -> None:
     tmp.replace(path)
 
 
-def _meta(args, wall: float) -> dict:
+def _meta(args, wall: float, fit_time: float) -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True, check=False).stdout.strip()
@@ -349,49 +387,81 @@ def _meta(args, wall: float) -> dict:
         commit = ""
     from trms_id.analysis.statistics import AcceptanceThresholds
 
-    return {"command": "python benchmarks/discovery_level.py" + (" --quick" if args.quick else ""),
+    cmd = "python benchmarks/discovery_level.py" + (" --quick" if args.quick else "") + f" --workers {args.workers}"
+    return {"command": cmd,
             "quick": bool(args.quick), "commit": commit, "date": time.strftime("%Y-%m-%d"),
             "python": platform.python_version(), "cpu_count": os.cpu_count(), "workers": args.workers,
-            "wall_time_s": wall, "alpha": ALPHA, "strength": STRENGTH, "sigma": SIGMA, "samples": N,
+            "wall_time_s": wall, "fit_time_s": fit_time, "alpha": ALPHA, "adjusted": ADJUSTED, "strength": STRENGTH, "strong": STRONG,
+            "sigma": SIGMA, "samples": N, "seeds": SEEDS,
             "rows": {k: {"noise": v[0], "description": v[1]} for k, v in ROWS.items()},
-            "thresholds": AcceptanceThresholds().to_dict(), "k3_power": _setup()["k3"]}
+            "thresholds": AcceptanceThresholds().to_dict(), "k3_power": _setup()["k3"],
+            "k3_strong": _setup()["k3_strong"]}
 
 
-def _pct(r: Mapping) -> str:
+def _pct(r: Mapping | None, ci: bool = True) -> str:
+    if not r:
+        return "—"
     lo, hi = r["ci95"]
-    return f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['rejections']}/{r['runs']})"
+    band = f" [{100 * lo:.1f}, {100 * hi:.1f}]" if ci else ""
+    return f"{100 * r['rate']:.1f} %{band} ({r['rejections']}/{r['runs']})"
 
 
 def to_markdown(res: dict) -> str:
     m, ev = res["meta"], res["results"]
+    opts = ", ".join(f"{k}={v!r}" for k, v in ev["default"].items())
     lines = ["# Level of discover's likelihood-ratio test on coloured residuals (issue 13 item 2)", "",
-             f"`{m['command']}` — commit {m['commit']}, {m['date']}, {m['workers']} workers, "
-             f"{m['wall_time_s'] / 60:.1f} min. N = {m['samples']} samples, nominal α = {100 * m['alpha']:.0f} %, "
-             f"power at s = {m['strength']:g} (k₃ = {m['k3_power']:.3g}). Statistic: "
-             f"`lr_test(..., {', '.join(f'{k}={v!r}' for k, v in ev['default'].items())})`. "
-             "Cells: rate [Clopper–Pearson 95 %] (rejections/runs).", "",
-             "| noise | level (target ≤ 2 %) | power at s = 3 |", "|---|---|---|"]
-    for row, (_, desc) in ((k, (None, v["description"])) for k, v in m["rows"].items()):
-        lv, pw = ev["level"].get(row), ev["power"].get(row)
-        mark = " ✔" if lv and lv["rate"] <= 0.02 else (" ✘" if lv else "")
-        lines.append(f"| {desc} | {_pct(lv) + mark if lv else '—'} | {_pct(pw) if pw else '—'} |")
+             f"`{m['command']}` (run under `nice -n 5`) — commit {m['commit']}, {m['date']}, {m['workers']} worker(s) "
+             f"on a {m['cpu_count']}-core machine shared with other jobs; fits {m['fit_time_s'] / 60:.1f} min "
+             f"(sum of per-run times), this invocation {m['wall_time_s'] / 60:.1f} min (`--cache FILE` resumes "
+             f"stored fits). N = {m['samples']} samples per run, one nested pair of fits per run, "
+             f"nominal α = {100 * m['alpha']:.0f} %; α/20 = {100 * m['adjusted']:.2f} % is the level after "
+             "Bonferroni over 20 scored columns. Statistic: "
+             f"`lr_test(..., {opts})`. Cells: rate [Clopper–Pearson 95 %] (rejections/runs).", "",
+             "| noise | level at 1 % (target ≤ 2 %) | power s = 3, at 1 % | at α/20 | power s = 10, at 1 % | at α/20 |",
+             "|---|---|---|---|---|---|"]
+    missed = [r for r in TARGET_ROWS if r in ev["level"] and ev["level"][r]["rate"] > 0.02]
+    short = [r for r in TARGET_ROWS if r not in ev["level"] or ev["level"][r]["runs"] < 500]
+    verdict = ("**Target ≤ 2 % at nominal 1 %: " + ("met in every target row" if not missed else
+                                                   "MISSED in " + ", ".join(missed)) + "**"
+               + (f" (fewer than 500 runs in {', '.join(short)}: not the issue's ≥ 500)." if short else
+                  " (≥ 500 runs in each target row)."))
+    counts = sorted({(k.split("/")[1], v["runs"]) for k, v in ev["fits"].items()})
+    lines[-2:-2] = [verdict, "",
+                    "Runs per case: " + ", ".join(f"{k} {n}" for k, n in counts) + ". Cut to fit ~70 min of one "
+                    "worker on this machine (planned: 500 nulls in every row, 150 power, 30 strong, 100 delay runs): "
+                    "the non-target rows (0.5σ white + AR(1) 0.9, random walk) have "
+                    f"{FULL_OTHER_ROWS['null']} nulls, {FULL_OTHER_ROWS['power']} power and "
+                    f"{FULL_OTHER_ROWS['strong']} strong runs; the target rows {FULL['power']} power and "
+                    f"{FULL['strong']} strong runs; the delay case {FULL['delay']} per row.", ""]
+    for row, info in m["rows"].items():
+        lv = ev["level"].get(row)
+        pw, st = ev["power"].get(row), ev["power_strong"].get(row)
+        mark = (" ✔" if lv["rate"] <= 0.02 else " ✘") if lv else ""
+        lines.append(f"| {info['description']} | {_pct(lv) + mark if lv else '—'} | {_pct(pw, False)} | "
+                     f"{_pct(pw and pw['adjusted'], False)} | {_pct(st, False)} | {_pct(st and st['adjusted'], False)} |")
     if ev["sensitivity"]:
-        cols = [k for k in m["rows"]]
-        lines += ["", "## Sensitivity: level (and power) by method and tuning", "",
-                  "Same stored fits for every row. Cells: level % / power % at α = 1 %.", "",
-                  "| method | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+        cols = list(m["rows"])
+        lines += ["", "## Sensitivity: level / power by basis, estimator and tuning", "",
+                  "The same stored fits for every line. Cells: level at 1 % / power at s = 3 / power at s = 10, "
+                  "in %.", "", "| statistic | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
         for label, d in ev["sensitivity"].items():
             cells = []
             for c in cols:
-                lv, pw = d.get(f"{c}/null"), d.get(f"{c}/power")
-                cells.append(f"{100 * lv['rate']:.1f} / {100 * pw['rate']:.0f}" if lv and pw else "—")
+                parts = [d.get(f"{c}/{k}") for k in ("null", "power", "strong")]
+                cells.append(" / ".join("—" if x is None else f"{100 * x['rate']:.1f}" for x in parts))
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", "## Ljung–Box Q as a veto", "",
-              "LR rejections at α = 1 % with the default statistic, and how many of them also lower Q "
-              "(what the old veto would have let through).", "",
-              "| case | runs | LR rejects | … and Q falls | Q falls (all runs) |", "|---|---|---|---|---|"]
+              "Per case: LR rejections at 1 % with the default statistic, how many of them also lower the training "
+              "residual's Ljung–Box Q (25 lags) — all that the old veto (refuse unless Q falls) would have let "
+              "through — and how often Q falls at all.", "",
+              "| case | runs | LR rejects | … and Q falls (veto passes) | vetoed | Q falls (all runs) |",
+              "|---|---|---|---|---|---|"]
     for k, v in ev["ljung_box"].items():
-        lines.append(f"| {k} | {v['runs']} | {v['lr_rejects']} | {v['lr_and_q_falls']} | {v['q_falls']} |")
+        lines.append(f"| {k} | {v['runs']} | {v['lr_rejects']} | {v['lr_and_q_falls']} | "
+                     f"{v['lr_rejects'] - v['lr_and_q_falls']} | {v['q_falls']} |")
+    if ev.get("delay"):
+        lines += ["", "Real input delay (2 samples, s = 2.7), default statistic: "
+                  + "; ".join(f"{row}: LR rejects {_pct(r, False)}" for row, r in ev["delay"].items()) + "."]
     lines += ["", "## Fits", "", "| case | runs | nominal failed | alternative failed | null refit better | "
               "mean s/run |", "|---|---|---|---|---|---|"]
     for k, v in ev["fits"].items():
@@ -411,13 +481,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     counts = dict(QUICK if args.quick else FULL)
     if args.runs is not None:
-        counts = {"null": args.runs, "power": max(1, (2 * args.runs) // 5), "delay": (3 * args.runs) // 10}
+        counts = {"null": args.runs, "power": max(1, (3 * args.runs) // 10), "strong": max(1, args.runs // 16),
+                  "delay": args.runs // 5}
     out = args.out or (HERE / "quick" if args.quick else HERE)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    runs = run_all(jobs(counts), args.workers, args.cache)
+    other = None if args.quick or args.runs is not None else FULL_OTHER_ROWS
+    runs = run_all(jobs(counts, args.quick, other), args.workers, args.cache)
     res = {"meta": None, "results": evaluate(runs, sensitivity=not args.no_sensitivity)}
-    res["meta"] = _meta(args, time.perf_counter() - t0)
+    res["meta"] = _meta(args, time.perf_counter() - t0, float(sum(r["wall"] for r in runs)))
     (out / "discovery_level.json").write_text(json.dumps(res, indent=1) + "\n")
     (out / "discovery_level.md").write_text(to_markdown(res))
     print(to_markdown(res))

@@ -131,7 +131,7 @@ def _band(runs, level=0.05, q=0.999):
     return (stats.binom.ppf((1 - q) / 2, runs, level) / runs, stats.binom.ppf((1 + q) / 2, runs, level) / runs)
 
 
-@pytest.mark.parametrize("basis", ["score", "residual"])
+@pytest.mark.parametrize("basis", ["restored", "alternative"])
 def test_lr_test_level_on_white_noise(basis):
     p, p_white = _regression_pvalues(np.random.default_rng(11), lambda r, n: r.standard_normal(n), 300, basis=basis)
     lo, hi = _band(300)
@@ -148,6 +148,145 @@ def test_lr_test_holds_its_level_on_ar1_noise(phi):
     assert np.mean(p_white < 0.05) > 0.6
     assert np.mean(p < 0.05) <= _band(200)[1] and np.mean(p < 0.01) <= _band(200, 0.01)[1]
     assert np.mean(p_chi2 < 0.05) > np.mean(p < 0.05)
+
+
+def _slow_regression(rng, phi, beta, runs):
+    """A nominal of five slow columns (trend, quadratic, two sines) that absorbs slow noise, a slow candidate."""
+    n = 500
+    t = np.arange(n) / n
+    X0 = np.column_stack([np.ones(n), t, t ** 2, np.sin(4 * np.pi * t), np.cos(4 * np.pi * t)])
+    z = t * np.cos(2 * np.pi * t)
+    X1 = np.column_stack([X0, z])
+    out = {b: [] for b in ("restored", "null", "alternative")}
+    for _ in range(runs):
+        y = X0 @ np.ones(5) + beta * z + _ar1(rng, n, phi) + 0.5 * rng.standard_normal(n)
+        e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+        e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
+        for b in out:
+            out[b].append(lr_test({"a": e0}, {"a": e1}, 1, basis=b).p)
+    return {b: np.array(v) for b, v in out.items()}
+
+
+def test_alternative_residual_lacks_the_noise_the_effect_absorbed():
+    """AR(1) φ = 0.98 + white: the alternative's residual is orthogonal to the fitted change, so its κ is too small
+    and the Wald-type test rejects a true null several times too often; the null and restored bases do not."""
+    p = _slow_regression(np.random.default_rng(21), 0.98, 0.0, 200)
+    assert np.mean(p["alternative"] < 0.01) >= 0.05
+    for b in ("restored", "null"):
+        assert np.mean(p[b] < 0.01) <= _band(200, 0.01)[1], b
+
+
+def test_restored_basis_keeps_strong_effects_the_null_basis_hides():
+    """White noise, a slow effect: the null residual carries the effect, its κ grows with it and the LM-type
+    statistic saturates (p ≈ 0.1 for an effect ten times the noise); the restored basis stays significant."""
+    rng = np.random.default_rng(22)
+    n = 500
+    t = np.arange(n) / n
+    X0 = np.column_stack([np.ones(n), np.sin(2 * np.pi * 3 * t)])
+    z = np.cos(2 * np.pi * 1.5 * t)
+    X1 = np.column_stack([X0, z])
+    for beta in (0.5, 1.0):
+        p_null, p_restored = [], []
+        for _ in range(10):
+            y = X0 @ [0.3, 1.0] + beta * z + rng.standard_normal(n)
+            e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+            e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
+            p_null.append(lr_test({"a": e0}, {"a": e1}, 1, basis="null").p)
+            r = lr_test({"a": e0}, {"a": e1}, 1, basis="restored")
+            p_restored.append(r.p)
+            assert 0.0 <= r.restored_share < 1.0
+        assert max(p_restored) < 1e-4 and np.median(p_null) > 1e-3, (beta, p_restored, p_null)
+
+
+def test_restored_share_is_the_first_critical_share():
+    """On slow coloured noise with effects from none to strong: w* < 1 exactly when the restored change is of
+    critical size there (w*²·T = q, up to the bisection tolerance or an AR-order jump, never below q), w* = 1
+    only with T ≤ q; the restored test rejects at its level whenever the null basis does, and, where T(w) is
+    non-increasing, never more than the alternative basis."""
+    from trms_id.analysis.statistics import _kappa
+
+    rng = np.random.default_rng(23)
+    n = 500
+    t = np.arange(n) / n
+    X0 = np.column_stack([np.ones(n), np.sin(2 * np.pi * 3 * t)])
+    z = np.cos(2 * np.pi * 1.5 * t)
+    X1 = np.column_stack([X0, z])
+    seen = {"interior": 0, "monotone": 0}
+    for phi, beta in [(0.0, b) for b in (0.0, 0.2, 0.4, 1.0)] + [(0.98, b) for b in (0.0, 1.0, 3.0)]:
+        for _ in range(5):
+            noise = _ar1(rng, n, phi) + 0.5 * rng.standard_normal(n) if phi else rng.standard_normal(n)
+            y = X0 @ [0.3, 1.0] + beta * z + noise
+            e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+            e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
+            r = lr_test({"a": e0}, {"a": e1}, 1, basis="restored")
+            r_null = lr_test({"a": e0}, {"a": e1}, 1, basis="null")
+            r_alt = lr_test({"a": e0}, {"a": e1}, 1, basis="alternative")
+            q = stats.f.isf(0.01, 1, r.reference_dof)
+            w = r.restored_share
+            assert 0.0 < w <= 1.0
+            if w < 1.0:
+                seen["interior"] += 1
+                # reached from below in steps of ≤ 1e-4 in w (monotone case) or from above by bisection
+                assert r.p < 0.01 and w * w * r.stat >= q * (1 - 2e-3), (beta, w, r.stat, q)
+            else:
+                assert r.stat <= q * (1 + 1e-9) and r.stat == pytest.approx(r_null.stat, rel=1e-12)
+            if r_null.p < 0.01:
+                assert r.p < 0.01
+            log_ratio = math.log(np.sum(e0 ** 2) / np.sum(e1 ** 2))
+            T = [n / _kappa((e1 + s * (e0 - e1))[:, None], "prewhiten", {})[0] * log_ratio
+                 for s in np.linspace(0, 1, 26)]
+            if np.all(np.diff(T) <= 1e-12 * max(T)):
+                seen["monotone"] += 1
+                assert r_null.stat - 1e-9 <= r.stat <= r_alt.stat + 1e-9
+    assert seen["interior"] >= 3 and seen["monotone"] >= 3, seen  # both branches were exercised
+
+
+def test_restored_share_bisects_when_the_statistic_rises():
+    """A statistic that dips and rises again in w (a strong effect): the iteration's first step overshoots the
+    set w²·T(w) ≥ q and bisection returns its first crossing; a non-increasing T gives the fixed point."""
+    from trms_id.analysis.statistics import _restored_share
+
+    q = 10.0
+
+    def run(T):
+        return _restored_share(lambda w: (T(w), math.inf, {}), lambda nu: q, T(0.0), math.inf, {})
+
+    w, (stat, _, _) = run(lambda w: 40.0 * (1 - w) ** 2 + 30.0 * w ** 2)  # min 17 at w = 4/7; w²T = q at ≈ 0.62
+    grid = np.linspace(0, 1, 100001)
+    first = grid[np.argmax(grid ** 2 * (40.0 * (1 - grid) ** 2 + 30.0 * grid ** 2) >= q)]
+    assert w == pytest.approx(first, abs=2e-4) and w * w * stat >= q
+    w, (stat, _, _) = run(lambda w: 40.0 / (1 + 3 * w))  # non-increasing: w²·40/(1 + 3w) = q
+    assert w == pytest.approx((3 + math.sqrt(9 + 16)) / 8, abs=2e-3) and w * w * stat == pytest.approx(q, rel=5e-3)
+    w, (stat, _, _) = run(lambda w: 5.0 + 0.0 * w)  # never critical: everything restored
+    assert w == 1.0 and stat == 5.0
+
+
+def test_restored_and_null_bases_cannot_reject_a_strong_slow_effect_on_coloured_noise():
+    """AR(1) φ = 0.9 noise, a slow effect at β/se ≈ 11: with d in the residual κ grows with the effect, the statistic
+    is bounded whatever its size, and the null and restored bases never reject; the default (alternative) always
+    does. This is why neither is the default, and why their low level on slow noise is no evidence of calibration."""
+    rng = np.random.default_rng(24)
+    n = 500
+    t = np.arange(n) / n
+    X0 = np.column_stack([np.ones(n), np.sin(2 * np.pi * 3 * t)])
+    z = np.cos(2 * np.pi * 1.5 * t)
+    X1 = np.column_stack([X0, z])
+    hits = {"alternative": 0, "restored": 0, "null": 0}
+    stats_by_beta = {}
+    for beta in (3.0, 6.0):
+        for _ in range(12):
+            y = X0 @ [0.3, 1.0] + beta * z + _ar1(rng, n, 0.9)
+            e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+            e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
+            for b in hits:
+                r = lr_test({"a": e0}, {"a": e1}, 1, basis=b)
+                hits[b] += r.p < 0.01
+                stats_by_beta.setdefault((b, beta), []).append(r.stat)
+    assert hits["alternative"] == 24 and hits["restored"] <= 2 and hits["null"] <= 2, hits
+    # doubling the effect raises the alternative basis' statistic (n·log(RSS₀/RSS₁) grows with it) but lowers the
+    # null basis' (κ grows faster than the log-ratio)
+    ratio = {b: np.median(stats_by_beta[(b, 6.0)]) / np.median(stats_by_beta[(b, 3.0)]) for b in ("alternative", "null")}
+    assert ratio["null"] < 1.0 < ratio["alternative"], ratio
 
 
 def test_lr_test_detects_a_real_effect_under_colour():
@@ -205,6 +344,8 @@ def test_lr_test_errors_name_the_field():
         lr_test({"a": e, "b": e}, {"a": e}, 1)
     with pytest.raises(ConfigError, match="unknown basis 'gls'"):
         lr_test({"a": e}, {"a": e}, 1, basis="gls")
+    with pytest.raises(ConfigError, match="restore_alpha must be a number in \\(0, 1\\)"):
+        lr_test({"a": e}, {"a": e}, 1, restore_alpha=0.0)
     with pytest.raises(ConfigError, match="unknown option 'bandwith'"):
         lr_test({"a": e}, {"a": e}, 1, bandwith=3)
     with pytest.raises(ConfigError, match=r"shape \(10, 1\) ≠ alt \(9, 1\)"):
@@ -248,7 +389,7 @@ def test_adjust_is_bounded_and_monotone(ps, extra, bump, i):
 def test_acceptance_thresholds_validate_and_round_trip():
     t = AcceptanceThresholds()
     assert AcceptanceThresholds.from_mapping(t.to_dict()) == t
-    assert t.lr_options()["basis"] in ("score", "residual")
+    assert t.lr_options()["basis"] == "alternative" and t.lr_options()["restore_alpha"] == t.alpha
     with pytest.raises(ConfigError, match="acceptance.alpah: unknown acceptance option"):
         AcceptanceThresholds.from_mapping({"alpah": 0.05})
     with pytest.raises(ConfigError, match="acceptance.alpha: must be a number in \\(0, 1\\)"):
@@ -291,24 +432,35 @@ def test_sine_drift_and_random_walk_noise():
 
 @pytest.mark.slow
 def test_quick_level_benchmark_matches_the_committed_rows(tmp_path):
-    """--quick reruns the first seeds of each row; its rejection counts must lie in the binomial band of the full run."""
+    """--quick reruns the committed run's first seeds (10 nulls per target row, 5 + 3 power runs on white noise):
+    every run must reproduce the committed fits (white LR) and the committed p-value, seed by seed."""
     committed = json.loads((ROOT / "benchmarks" / "discovery_level.json").read_text())
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "discovery_level.py"), "--quick",
-                           "--no-sensitivity", "--out", str(tmp_path)], capture_output=True, text=True, timeout=1800)
+                           "--no-sensitivity", "--workers", "1", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     quick = json.loads((tmp_path / "discovery_level.json").read_text())["results"]
     full = committed["results"]
-    assert quick["default"] == full["default"]
-    for table in ("level", "power"):
+    assert quick["default"] == full["default"] == AcceptanceThresholds().lr_options()
+    checked = 0
+    for table in ("level", "power", "power_strong"):
         for row, q in quick[table].items():
-            f = full[table][row]
-            # the quick seeds are the full run's first seeds: their count should match; allow the binomial
-            # 99.9 % band around the full run's rate (solver round-off on another machine can flip a run)
-            n = q["runs"]
-            p = min(max(f["rate"], 1.0 / f["runs"]), 1 - 1.0 / f["runs"])
-            lo, hi = stats.binom.ppf(0.0005, n, p), stats.binom.ppf(0.9995, n, p)
-            assert lo <= q["rejections"] <= hi, (table, row, q, f)
-            assert q["rejections"] == f["first_seeds"]["rejections"] or abs(q["rejections"] -
-                                                                             f["first_seeds"]["rejections"]) <= 2
-    for row in ("white", "ar1_0.9", "mix_0.995", "drift"):
-        assert full["level"][row]["rate"] <= 0.02, (row, full["level"][row])
+            f = full[table][row]["first_seeds"]
+            mine = q["first_seeds"]
+            assert mine["seeds"] == f["seeds"] and len(f["seeds"]) > 0, (table, row)
+            # same seeds → the same fits and the same statistic; the tolerance only absorbs solver round-off
+            # across machines (independent runs would give unrelated p-values, uniform on [0, 1] under the null)
+            assert [v is None for v in mine["lr_white"]] == [v is None for v in f["lr_white"]], (table, row)
+            assert np.allclose([v for v in mine["lr_white"] if v is not None],
+                               [v for v in f["lr_white"] if v is not None], rtol=1e-4, atol=1e-6), (table, row)
+            assert np.allclose(mine["p"], f["p"], rtol=1e-3, atol=1e-7), (table, row, mine["p"], f["p"])
+            assert mine["rejections"] == f["rejections"]
+            checked += len(f["seeds"])
+    assert checked == 48
+    level = full["level"]
+    for row in ("white", "ar1_0.9", "mix_0.995", "drift"):  # the issue's target rows: ≥ 500 Monte-Carlo nulls each
+        assert level[row]["runs"] >= 500, (row, level[row])
+        k, n = level[row]["rejections"], level[row]["runs"]
+        lo, hi = level[row]["ci95"]
+        assert lo == pytest.approx(stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)
+        assert hi == pytest.approx(stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)

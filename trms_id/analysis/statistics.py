@@ -10,10 +10,9 @@ an *effective* count computed from a long-run-variance (LRV) estimate:
   batch means, or AR prewhitening (Andrews & Monahan 1992);
 * :func:`effective_sample_size` — N·γ(0)/σ²_LR, bounded to [1, N];
 * :func:`lr_test` — the Gaussian likelihood-ratio statistic of a nested pair of fits, each experiment's
-  sample count replaced by its effective sample size. Two bases: ``"residual"`` (the LRV of the augmented
-  model's residuals, i.e. the spectrum at frequency zero) and ``"score"`` (the LRV of the score series
-  d(t)·e(t), d = e_null − e_alt the change of the fit, i.e. the noise spectrum where the tested effect
-  lives — exact for one parameter in the linear limit);
+  sample count replaced by its effective sample size (by default from the augmented fit's residual; other
+  bases for comparison), referred to an F distribution whose denominator degrees of freedom are those of
+  the LRV estimate (few effective samples → a heavier tail);
 * :func:`adjust` — Bonferroni or Holm over every column scored to choose the refits, not only the refits;
 * :class:`AcceptanceThresholds` — α, margins and the statistic's settings, fixed before any benchmark ran.
 
@@ -34,7 +33,7 @@ from ..errors import ConfigError
 
 LRV_METHODS = ("newey_west", "batch_means", "prewhiten")
 BANDWIDTH_RULES = ("andrews", "nw1994")
-BASES = ("residual", "score")
+BASES = ("restored", "null", "alternative", "score")
 REFERENCES = ("F", "chi2")
 ADJUST_METHODS = ("bonferroni", "holm")
 
@@ -312,6 +311,9 @@ class LRTest:
         outputs and experiments by Satterthwaite's rule (None for χ²).
     per_experiment : mapping name -> dict
         rss_null, rss_alt, n, n_eff, dof of each experiment.
+    restored_share : float or None
+        Share w ∈ [0, 1] of the fitted change d = e_null − e_alt put back into the residual κ is estimated from
+        (``"restored"``: w*; ``"null"``: 1; None for the other bases and when the alternative gained nothing).
     """
 
     stat: float
@@ -325,12 +327,14 @@ class LRTest:
     reference: str = "F"
     reference_dof: float | None = None
     per_experiment: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    restored_share: float | None = None
 
     def to_dict(self) -> dict:
         return {"stat": self.stat, "df": self.df, "p": self.p, "lr_white": self.lr_white, "n": self.n,
                 "n_eff": self.n_eff, "basis": self.basis, "method": self.method, "reference": self.reference,
                 "reference_dof": self.reference_dof,
-                "per_experiment": {k: dict(v) for k, v in self.per_experiment.items()}}
+                "per_experiment": {k: dict(v) for k, v in self.per_experiment.items()},
+                "restored_share": self.restored_share}
 
 
 def _as_2d(r: Any, name: str, side: str) -> np.ndarray:
@@ -351,9 +355,36 @@ def _satterthwaite(weights: Sequence[float], dofs: Sequence[float]) -> float:
     return float(np.sum(w) ** 2 / den) if den > 0 else math.inf
 
 
+def _kappa(residual: np.ndarray, method: str, tuning: Mapping[str, Any]) -> tuple[float, float]:
+    """(κ = Σ_o σ̂²_LR,o / Σ_o γ̂₀,o bounded to [1, N], pooled dof) of an (N, outputs) residual."""
+    ests = [estimate_long_run_variance(residual[:, j], method, **tuning) for j in range(residual.shape[1])]
+    g0 = sum(e.gamma0 for e in ests)
+    lrv = sum(e.value for e in ests)
+    if not (g0 > 0 and lrv > 0):
+        return 1.0, math.inf
+    nu = _satterthwaite([e.value for e in ests], [e.dof for e in ests])
+    return min(max(lrv / g0, 1.0), float(residual.shape[0])), nu
+
+
+def _score_kappa(r0: np.ndarray, r1: np.ndarray, method: str, tuning: Mapping[str, Any]) -> tuple[float, float]:
+    """(κ, dof) of the score series s_t = Σ_o d_{t,o}·e_alt,t,o along the fitted change d = e_null − e_alt."""
+    n, n_out = r1.shape
+    d = r0 - r1
+    u = float(np.sum(d ** 2))
+    if not u > 0:
+        return 1.0, math.inf
+    s2 = float(np.sum(r1 ** 2)) / (n * n_out)
+    est = estimate_long_run_variance(np.sum(d * r1, axis=1), method, **tuning)
+    return min(max(n * est.value / (s2 * u), 1.0), float(n)), est.dof
+
+
 def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: int, *,
-            basis: str = "residual", method: str = "prewhiten", reference: str = "F", **tuning: Any) -> LRTest:
+            basis: str = "alternative", method: str = "prewhiten", reference: str = "F", restore_alpha: float = 0.01,
+            **tuning: Any) -> LRTest:
     """Likelihood-ratio test of an augmented fit against its nominal, sample counts corrected for colour.
+
+    The statistic is Σ_e n_eff,e·n_out,e·log(RSS_null,e/RSS_alt,e) with n_eff,e = N_e/κ_e, κ_e = σ̂²_LR/γ̂₀ the
+    variance inflation of experiment e's noise, referred to k·F(k, ν) (or χ²_k).
 
     Parameters
     ----------
@@ -362,19 +393,43 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
         divided by its noise σ (dimensionless), on the same experiments and samples.
     df : int
         Number of parameters the alternative adds (k ≥ 1).
-    basis : {"residual", "score"}
-        ``"residual"``: n_eff,e = N_e·γ̂₀/σ̂²_LR of the alternative's residual (its spectrum at frequency
-        zero; exact when the tested effect varies slowly against the noise's correlation time, conservative
-        when it varies faster). ``"score"``: N_e/κ_e with κ_e = Var̂(Σ_t s_t)/(σ̂²·Σ_t d_t²),
-        s_t = Σ_o d_{t,o}·e_alt,t,o and d = e_null − e_alt — the variance of the score along the direction
-        the fit moved (a HAC Wald test; for k = 1 and a linear model d is proportional to the candidate's
-        sensitivity, so κ weights the noise spectrum by where the effect lives).
+    basis : {"alternative", "restored", "null", "score"}
+        Which residual κ is estimated from (d = e_null − e_alt is the change of the fit).
+
+        ``"alternative"`` (default): the augmented fit's residual e_alt (a Wald-type test). It keeps its power
+        on effects of any size, but it is (for a linear model exactly) orthogonal to d, so it lacks the noise
+        the test is about: when slow noise is what the added effect absorbs, κ(e_alt) is too small and the
+        test over-rejects on very slow noise (the 0.5 white + AR(1) φ = 0.995 row of
+        ``benchmarks/discovery_level.md``).
+
+        ``"null"``: the nominal's residual e_null (a Lagrange-multiplier-type test). The noise along d is in it,
+        but so is a real effect. For a slow d the statistic is bounded whatever the effect size: restoring
+        energy E of a slow shape raises κ by about c·E (c the shape's long-run variance per unit energy), so
+        T = |d|²/κ < 1/c, and when 1/c is below the critical value the test cannot reject at all — its small
+        rejection rate on slow noise is then incapacity, not calibration.
+
+        ``"restored"``: κ of e_alt + w*·d, w* = min({w ∈ [0, 1] : w²·T(w) ≥ q} ∪ {1}), T(w) the statistic with
+        κ from e_alt + w·d and q its critical value at ``restore_alpha``: d put back into the residual at most
+        at the size the noise could give it at that level — all of it (the null basis) when the test does not
+        reject, a critical-size share when it does. At level ``restore_alpha`` it rejects whenever the null
+        basis does and, when T is non-increasing in w, only when the alternative basis does. It inherits the
+        null basis' bound: w²·T(w) ≈ E/(κ₀ + c·E) < 1/c, so a slow effect on coloured noise is lost however
+        strong it is (tests/test_statistics.py: 0 of 50 rejections of β/se ≈ 11 on AR(1) 0.9 noise). Kept
+        for the benchmark's sensitivity table, not the default.
+
+        ``"score"``: κ of the score series s_t = Σ_o d_{t,o}·e_alt,t,o (a HAC Wald test along d; liberal in
+        small samples).
     method : {"prewhiten", "newey_west", "batch_means"}
         Long-run-variance estimator (:func:`estimate_long_run_variance`).
     reference : {"F", "chi2"}
         ``"F"``: the statistic over k is referred to F(k, ν), ν the long-run variance's degrees of freedom —
         an estimated σ²_LR from few effective samples is uncertain, and a χ² reference then rejects too often
         (a t- rather than a normal reference; Satterthwaite). ``"chi2"``: χ²_k, as if σ²_LR were known.
+    restore_alpha : float
+        Level whose critical value q caps the restored share of d (``"restored"`` only). The p-value is
+        calibrated for decisions at this level: a smaller cap level restores more of d (more conservative).
+        :meth:`AcceptanceThresholds.lr_options` passes the family-wise α; a decision after Bonferroni over m
+        columns is taken at α/m.
     **tuning
         ``bandwidth_rule``, ``batches``, ``order``, ``max_order`` of :func:`estimate_long_run_variance`.
 
@@ -390,6 +445,8 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
         raise ConfigError(f"lr_test: unknown method {method!r} (choose from {', '.join(LRV_METHODS)})")
     if reference not in REFERENCES:
         raise ConfigError(f"lr_test: unknown reference {reference!r} (choose from {', '.join(REFERENCES)})")
+    if isinstance(restore_alpha, bool) or not isinstance(restore_alpha, (int, float)) or not 0 < restore_alpha < 1:
+        raise ConfigError(f"lr_test: restore_alpha must be a number in (0, 1), got {restore_alpha!r}")
     unknown = [k for k in tuning if k not in ("bandwidth_rule", "batches", "order", "max_order")]
     if unknown:
         raise ConfigError(f"lr_test: unknown option {unknown[0]!r}")
@@ -404,57 +461,96 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
             raise ConfigError(f"lr_test: experiment {name!r}: null residual shape {r0.shape} ≠ alt {r1.shape}")
         arrays[name] = (r0, r1)
     n_total = sum(r1.shape[0] for _, r1 in arrays.values())
-    ref_name = reference
 
-    def result(stat, p, lr_white, n_eff, nu, per):
+    def result(stat, p, lr_white, n_eff, nu, per, share=None):
         return LRTest(float(stat), int(df), float(p), float(lr_white), n_total, float(n_eff), basis, method,
-                      ref_name, nu if reference == "F" else None, per)
+                      reference, nu if reference == "F" else None, per, share)
 
     if any(not np.all(np.isfinite(r1)) for _, r1 in arrays.values()):
         return result(0.0, 1.0, 0.0, 1.0, None, {})  # the augmented model failed somewhere: no evidence for it
     if any(not np.all(np.isfinite(r0)) for r0, _ in arrays.values()):
         return result(math.inf, 0.0, math.inf, n_total, None, {})  # it made a diverging nominal finite
-    per: dict[str, dict[str, float]] = {}
-    lr_white = stat = 0.0
-    weights, dofs = [], []
+    terms = {}
     for name, (r0, r1) in arrays.items():
-        n, n_out = r1.shape
         rss0, rss1 = float(np.sum(r0 ** 2)), float(np.sum(r1 ** 2))
-        if rss1 <= 0.0:
-            return result(math.inf if rss0 > 0 else 0.0, 0.0 if rss0 > 0 else 1.0, math.inf, n_total, None, per)
-        log_ratio = math.log(rss0 / rss1) if rss0 > 0 else 0.0
-        if basis == "residual":
-            ests = [estimate_long_run_variance(r1[:, j], method, **tuning) for j in range(n_out)]
-            g0 = sum(e.gamma0 for e in ests)
-            lrv = sum(e.value for e in ests)
-            nu = _satterthwaite([e.value for e in ests], [e.dof for e in ests]) if lrv > 0 else math.inf
-            kappa = lrv / g0 if g0 > 0 and lrv > 0 else 1.0
-        else:
-            d = r0 - r1
-            u = float(np.sum(d ** 2))
-            s2 = rss1 / (n * n_out)
-            if u > 0:
-                est = estimate_long_run_variance(np.sum(d * r1, axis=1), method, **tuning)
-                kappa = n * est.value / (s2 * u)
-                nu = est.dof
+        if rss1 <= 0.0:  # an exact fit: infinitely better if the nominal was not exact too
+            return result(math.inf if rss0 > 0 else 0.0, 0.0 if rss0 > 0 else 1.0, math.inf, n_total, None, {})
+        terms[name] = (rss0, rss1, r1.shape[1] * (math.log(rss0 / rss1) if rss0 > 0 else 0.0))
+    lr_white = float(sum(r0.shape[0] * terms[k][2] for k, (r0, _) in arrays.items()))
+
+    def evaluate(w: float) -> tuple[float, float, dict]:
+        """(statistic, pooled dof, per-experiment facts) with κ from the basis' residual (restored share w)."""
+        stat, weights, dofs, per = 0.0, [], [], {}
+        for name, (r0, r1) in arrays.items():
+            n = r1.shape[0]
+            if basis == "score":
+                kappa, nu = _score_kappa(r0, r1, method, tuning)
             else:
-                kappa, nu = 1.0, math.inf
-        kappa = min(max(kappa, 1.0), float(n))  # n_eff in [1, N]
-        neff = n / kappa
-        lr_white += n * n_out * log_ratio
-        stat += neff * n_out * log_ratio
-        weights.append(neff * n_out)
-        dofs.append(nu)
-        per[name] = {"rss_null": rss0, "rss_alt": rss1, "n": n, "n_eff": neff, "dof": nu}
+                kappa, nu = _kappa(r1 + w * (r0 - r1), method, tuning)
+            neff = n / kappa
+            stat += neff * terms[name][2]
+            weights.append(neff * r1.shape[1])
+            dofs.append(nu)
+            per[name] = {"rss_null": terms[name][0], "rss_alt": terms[name][1], "n": n, "n_eff": neff, "dof": nu}
+        return stat, _satterthwaite(weights, dofs), per
+
+    def critical(nu: float) -> float:
+        if reference == "F" and math.isfinite(nu):
+            return float(df * stats.f.isf(restore_alpha, df, max(nu, 1.0)))
+        return float(stats.chi2.isf(restore_alpha, df))
+
+    w = 1.0 if basis == "null" else 0.0
+    stat, nu_total, per = evaluate(w)
+    share: float | None = 1.0 if basis == "null" else None
+    if basis == "restored" and stat > 0:
+        w, (stat, nu_total, per) = _restored_share(evaluate, critical, stat, nu_total, per)
+        share = w
     n_eff = float(sum(v["n_eff"] for v in per.values()))
-    nu_total = _satterthwaite(weights, dofs)
     if stat <= 0.0:
         p = 1.0
     elif reference == "F" and math.isfinite(nu_total):
         p = float(stats.f.sf(stat / df, df, max(nu_total, 1.0)))
     else:
         p = float(stats.chi2.sf(stat, df))
-    return result(stat, p, lr_white, n_eff, nu_total, per)
+    return result(stat, p, lr_white, n_eff, nu_total, per, share)
+
+
+#: tolerance on the restored share w and the iteration cap of :func:`_restored_share`
+_SHARE_TOL = 1e-4
+_SHARE_ITER = 60
+
+
+def _restored_share(evaluate, critical, stat0: float, nu0: float, per0: dict) -> tuple[float, tuple]:
+    """w* = min({w ∈ [0, 1] : w²·T(w) ≥ q(ν(w))} ∪ {1}) and the statistic there, given T(0) = ``stat0``.
+
+    ``evaluate(w)`` gives (T, ν, per-experiment facts) with κ from e_alt + w·d; ``critical(ν)`` the critical value.
+    The fixed-point iteration w ← min(1, √(q/T(w))) from w = 0 rises monotonically and stays below w* whenever
+    T is non-increasing in w (restoring d adds the slow noise it absorbed, so κ grows): every interval it steps
+    over has w²·T(w) < q, and it converges onto w* (exact then). T is not monotone when the restored change
+    dominates the residual (a strong effect: the AR fit of a smooth curve gives an erratic κ, and T dips and
+    rises again); a step that lands where w²·T(w) > q has then crossed the set, and w* is taken as the sign
+    change of w²·T(w) − q that bisection finds on that step. A crossing inside a step that lands below q again is
+    not seen (the result is then a share above w*).
+    """
+    lo, at_lo = 0.0, (stat0, nu0, per0)
+    for _ in range(_SHARE_ITER):
+        st, nu, _ = at_lo
+        w = 1.0 if st <= 0 else min(1.0, math.sqrt(critical(nu) / st))
+        at_w = evaluate(w)
+        if w * w * at_w[0] > critical(at_w[1]) * (1 + 1e-12):  # overshoot: T rose along the step
+            hi, at_hi = w, at_w
+            while hi - lo > _SHARE_TOL:
+                mid = 0.5 * (lo + hi)
+                at_mid = evaluate(mid)
+                if mid * mid * at_mid[0] >= critical(at_mid[1]):
+                    hi, at_hi = mid, at_mid
+                else:
+                    lo = mid
+            return hi, at_hi
+        if w >= 1.0 or w - lo <= _SHARE_TOL:
+            return w, at_w
+        lo, at_lo = w, at_w
+    return lo, at_lo  # not converged within the cap (a contraction rate near 1): the last share, just below w*
 
 
 # --- multiplicity ----------------------------------------------------------------------------------
@@ -537,7 +633,7 @@ class AcceptanceThresholds:
     alpha: float = 0.01
     multiplicity: str = "bonferroni"
     min_improvement: float = 0.05
-    basis: str = "residual"
+    basis: str = "alternative"
     lrv_method: str = "prewhiten"
     reference: str = "F"
     bandwidth_rule: str | int = "andrews"
@@ -582,7 +678,8 @@ class AcceptanceThresholds:
 
     def lr_options(self) -> dict[str, Any]:
         """Keyword arguments of :func:`lr_test` these thresholds select."""
-        out: dict[str, Any] = {"basis": self.basis, "method": self.lrv_method, "reference": self.reference}
+        out: dict[str, Any] = {"basis": self.basis, "method": self.lrv_method, "reference": self.reference,
+                               "restore_alpha": self.alpha}
         if self.lrv_method == "batch_means":
             out["batches"] = self.batches
         else:
