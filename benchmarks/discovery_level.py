@@ -1,7 +1,8 @@
 """Level and power of discover's likelihood-ratio test on coloured residuals (issue 13 item 2).
 
-    python benchmarks/discovery_level.py             # full: ≥ 500 null runs per noise row; writes discovery_level.json/.md
-    python benchmarks/discovery_level.py --quick     # the first 50 seeds of each null row, 20 of each power row, CI
+    nice -n 5 python benchmarks/discovery_level.py --workers 1   # full: 500 nulls per target row; writes .json/.md
+    python benchmarks/discovery_level.py --quick --workers 1     # CI: the full run's first 10 nulls per target row
+                                                                  # and 5 + 3 power runs on white noise
     python benchmarks/discovery_level.py --runs 200 --workers 2 --out /tmp/level
 
 Each Monte-Carlo run is a real nested pair of fits with the project's estimator
@@ -388,7 +389,7 @@ def _meta(args, wall: float, fit_time: float) -> dict:
     from trms_id.analysis.statistics import AcceptanceThresholds
 
     cmd = "python benchmarks/discovery_level.py" + (" --quick" if args.quick else "") + f" --workers {args.workers}"
-    return {"command": cmd,
+    return {"command": cmd, "cached_only": bool(getattr(args, "cached_only", False)),
             "quick": bool(args.quick), "commit": commit, "date": time.strftime("%Y-%m-%d"),
             "python": platform.python_version(), "cpu_count": os.cpu_count(), "workers": args.workers,
             "wall_time_s": wall, "fit_time_s": fit_time, "alpha": ALPHA, "adjusted": ADJUSTED, "strength": STRENGTH, "strong": STRONG,
@@ -406,6 +407,24 @@ def _pct(r: Mapping | None, ci: bool = True) -> str:
     return f"{100 * r['rate']:.1f} %{band} ({r['rejections']}/{r['runs']})"
 
 
+def _basis_note(ev: Mapping) -> str:
+    """Why the default basis is the alternative's residual, with this run's numbers for the two other bases."""
+    def cells(label: str, kind: str) -> str:
+        d = next((v for k, v in ev["sensitivity"].items() if k.startswith(label)), {})
+        return ", ".join(f"{row} {100 * d[f'{row}/{kind}']['rate']:.1f} %" for row in TARGET_ROWS
+                         if f"{row}/{kind}" in d)
+
+    return ("**Basis.** κ is estimated from the augmented fit's residual (`basis='alternative'`). The residual of "
+            "the nominal (`null`) or the alternative's with the fitted change restored at critical size (`restored`) "
+            "contains the tested direction; for a slow direction κ then grows with the effect, the statistic is "
+            "bounded whatever the effect size, and these bases cannot reject a strong slow effect on coloured noise "
+            "(`tests/test_statistics.py`: 0 of 24 at β/se ≈ 11 on AR(1) 0.9, where the default rejects 24 of 24). "
+            "Their low level on slow noise is that incapacity, not calibration. Here: level of `restored at q(1 %)` "
+            f"{cells('restored at q(1 %)', 'null')}; its power at s = 10 {cells('restored at q(1 %)', 'strong')} "
+            f"(default: {cells('alternative · prewhiten AR(AIC), F (default)', 'strong')}). The default was chosen "
+            "on plain regressions and development seeds (1000+, 5000+, 7000+), before these seeds were evaluated.")
+
+
 def to_markdown(res: dict) -> str:
     m, ev = res["meta"], res["results"]
     opts = ", ".join(f"{k}={v!r}" for k, v in ev["default"].items())
@@ -421,18 +440,23 @@ def to_markdown(res: dict) -> str:
              "|---|---|---|---|---|---|"]
     missed = [r for r in TARGET_ROWS if r in ev["level"] and ev["level"][r]["rate"] > 0.02]
     short = [r for r in TARGET_ROWS if r not in ev["level"] or ev["level"][r]["runs"] < 500]
-    verdict = ("**Target ≤ 2 % at nominal 1 %: " + ("met in every target row" if not missed else
-                                                   "MISSED in " + ", ".join(missed)) + "**"
+    absent = [r for r in TARGET_ROWS if r not in ev["level"]]
+    verdict = ("**Target ≤ 2 % at nominal 1 %: " + ("MISSED in " + ", ".join(missed) if missed else
+                                                   "not measured in " + ", ".join(absent) if absent else
+                                                   "met in every target row") + "**"
                + (f" (fewer than 500 runs in {', '.join(short)}: not the issue's ≥ 500)." if short else
                   " (≥ 500 runs in each target row)."))
-    counts = sorted({(k.split("/")[1], v["runs"]) for k, v in ev["fits"].items()})
     lines[-2:-2] = [verdict, "",
-                    "Runs per case: " + ", ".join(f"{k} {n}" for k, n in counts) + ". Cut to fit ~70 min of one "
-                    "worker on this machine (planned: 500 nulls in every row, 150 power, 30 strong, 100 delay runs): "
-                    "the non-target rows (0.5σ white + AR(1) 0.9, random walk) have "
+                    "Runs actually evaluated, per case: "
+                    + ", ".join(f"{k} {v['runs']}" for k, v in ev["fits"].items()) + ". "
+                    "To fit ~70 min of one worker on this machine the full command was cut from the first plan "
+                    "(500 nulls in every row, 150 power, 30 strong, 100 delay runs) to: "
+                    f"{FULL['null']} nulls, {FULL['power']} power and {FULL['strong']} strong runs in each target row; "
                     f"{FULL_OTHER_ROWS['null']} nulls, {FULL_OTHER_ROWS['power']} power and "
-                    f"{FULL_OTHER_ROWS['strong']} strong runs; the target rows {FULL['power']} power and "
-                    f"{FULL['strong']} strong runs; the delay case {FULL['delay']} per row.", ""]
+                    f"{FULL_OTHER_ROWS['strong']} strong runs in the non-target rows (0.5σ white + AR(1) 0.9, random "
+                    f"walk); {FULL['delay']} delay runs per row"
+                    + (". **This file was evaluated from the runs stored when the run was stopped (`--cached-only`): "
+                       "the counts above are the real ones.**" if m.get("cached_only") else "."), ""]
     for row, info in m["rows"].items():
         lv = ev["level"].get(row)
         pw, st = ev["power"].get(row), ev["power_strong"].get(row)
@@ -450,6 +474,8 @@ def to_markdown(res: dict) -> str:
                 parts = [d.get(f"{c}/{k}") for k in ("null", "power", "strong")]
                 cells.append(" / ".join("—" if x is None else f"{100 * x['rate']:.1f}" for x in parts))
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if ev["sensitivity"]:
+        lines += ["", _basis_note(ev)]
     lines += ["", "## Ljung–Box Q as a veto", "",
               "Per case: LR rejections at 1 % with the default statistic, how many of them also lower the training "
               "residual's Ljung–Box Q (25 lags) — all that the old veto (refuse unless Q falls) would have let "
@@ -472,12 +498,15 @@ def to_markdown(res: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="first 50 null / 20 power seeds per row (CI)")
+    ap.add_argument("--quick", action="store_true", help="the full run's first seeds: 10 nulls per target row, "
+                    "5 power and 3 strong runs on white noise (CI)")
     ap.add_argument("--runs", type=int, default=None, help="null runs per row (power runs: 2/5 of it)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (≤ 2 on the CI machine)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: benchmarks/, quick: benchmarks/quick/)")
     ap.add_argument("--cache", type=Path, default=None, help="stored runs (.npz) to resume from and add to")
     ap.add_argument("--no-sensitivity", action="store_true", help="only the default statistic")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="evaluate only the runs already stored in --cache (a run stopped early; real counts)")
     args = ap.parse_args(argv)
     counts = dict(QUICK if args.quick else FULL)
     if args.runs is not None:
@@ -487,7 +516,14 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     other = None if args.quick or args.runs is not None else FULL_OTHER_ROWS
-    runs = run_all(jobs(counts, args.quick, other), args.workers, args.cache)
+    job_list = jobs(counts, args.quick, other)
+    if args.cached_only:
+        if args.cache is None or not args.cache.exists():
+            ap.error("--cached-only needs an existing --cache file")
+        with np.load(args.cache, allow_pickle=True) as z:
+            stored = {(r["row"], r["kind"], r["seed"]) for r in z["runs"]}
+        job_list = [j for j in job_list if j in stored]
+    runs = run_all(job_list, args.workers, args.cache)
     res = {"meta": None, "results": evaluate(runs, sensitivity=not args.no_sensitivity)}
     res["meta"] = _meta(args, time.perf_counter() - t0, float(sum(r["wall"] for r in runs)))
     (out / "discovery_level.json").write_text(json.dumps(res, indent=1) + "\n")
