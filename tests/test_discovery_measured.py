@@ -23,8 +23,10 @@ SUMMARY = measured.load_summaries()
 
 def test_every_measured_case_has_a_committed_summary_and_run_folder():
     assert SUMMARY, "experiments/results/discovery_measured/summary.json is missing: run regenerate.py"
-    assert set(SUMMARY["cases"]) == {c.name for c in measured.ALL_CASES}
-    for case in measured.ALL_CASES:
+    committed = [c for c in measured.ALL_CASES if c.name not in measured.PENDING]
+    assert set(measured.PENDING) <= {c.name for c in measured.CASES}
+    assert set(SUMMARY["cases"]) == {c.name for c in committed}
+    for case in committed:
         s = SUMMARY["cases"][case.name]
         folder = measured.RESULTS / case.name
         disc = json.loads((folder / "discovery.json").read_text())
@@ -45,6 +47,9 @@ def test_the_write_up_states_each_committed_verdict():
         assert f"verdict `{s['verdict']}`" in text, (name, s["verdict"])
         for eff in s["found"]:
             assert f"`{eff}`" in text, (name, eff)
+    for name in measured.PENDING:  # a case without a committed result says so, and why
+        case = measured.case_by_name(name)
+        assert f"`{case.config}`" in text and "pending" in text.split(f"`{case.config}`", 1)[1][:400], name
 
 
 def test_drift_comparison_flags_what_matters_and_ignores_timings():

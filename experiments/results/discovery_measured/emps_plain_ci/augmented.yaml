@@ -7,17 +7,9 @@ model:
       b: 200.0
       upper: 10000.0
   add: []
-  effects:
-  - kind: friction.coulomb
-    viscous: false
-    fc: 0.0
-    upper: 100.0
-    width: 0.03
-    role: velocity
-    state: v
 parameters:
   M:
-    value: 88.35550599978724
+    value: 117.92676633069199
     lower: 1.0
     upper: 1000.0
     vary: true
@@ -29,23 +21,17 @@ parameters:
     vary: false
     unit: N/V
   offset:
-    value: -3.324801338553703
+    value: -2.653879264787911
     lower: -100.0
     upper: 100.0
     vary: true
     unit: N
   Fv:
-    value: 179.21131671363094
+    value: 416.523950158583
     lower: 0.0
     upper: 10000.0
     vary: true
     unit: N/(m/s)
-  fc_v:
-    value: 0.2713838206651527
-    lower: 0.0
-    upper: 100.0
-    vary: true
-    unit: m/s²
 data:
   train:
   - measured: emps_training
@@ -81,5 +67,13 @@ estimation:
   multistart: 1
   seed: 0
   init_nodes: data
+  fallback: true
+  on_stall: single_shooting
+  exact_max_gap: 0.01
+  compile: false
+  uncertainty:
+    method: hac
+    bandwidth: auto
+    prewhiten: true
 description: 'discover_emps_plain_ci with the effects accepted by trms-id discover:
-  coulomb@v'
+  none'

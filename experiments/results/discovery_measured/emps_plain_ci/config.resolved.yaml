@@ -66,3 +66,11 @@ estimation:
   multistart: 1
   seed: 0
   init_nodes: data
+  fallback: true
+  on_stall: single_shooting
+  exact_max_gap: 0.01
+  compile: false
+  uncertainty:
+    method: hac
+    bandwidth: auto
+    prewhiten: true

@@ -1,6 +1,6 @@
 name: discover_heli2dof_pitch-augmented
 model:
-  file: /work/main/configs/models/heli2dof.py
+  file: configs/models/heli2dof.py
   terms:
     actuator_main:
       kind: lag
@@ -43,7 +43,7 @@ model:
   add: []
 parameters:
   alpha_stop:
-    value: -0.5484342576342748
+    value: -0.5486241550140536
     lower: -0.8
     upper: -0.3
     vary: true
@@ -73,25 +73,25 @@ parameters:
     vary: false
     unit: m
   G:
-    value: 0.14373872850984526
+    value: 0.1441078416537836
     lower: 0.0
     upper: 5.0
     vary: true
     unit: N·m
   alpha_0:
-    value: -1.1225394066932581
+    value: -1.1244467071528625
     lower: -3.141592653589793
     upper: 0.5
     vary: true
     unit: rad
   H:
-    value: 0.0999954333953754
+    value: 0.09999995987567015
     lower: 0.0
     upper: 0.1
     vary: true
     unit: kg·m²
   T_m:
-    value: 0.09175054748078618
+    value: 0.09145205642884217
     lower: 0.001
     upper: 10.0
     vary: true
@@ -103,7 +103,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   T_t:
-    value: 0.004803948894036672
+    value: 0.004804099901698736
     lower: 0.001
     upper: 10.0
     vary: true
@@ -115,7 +115,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   thrust_p1_m:
-    value: 0.11953248664051801
+    value: 0.12455587444828199
     lower: 0.0
     upper: 10.0
     vary: true
@@ -127,19 +127,19 @@ parameters:
     vary: false
     unit: N
   thrust_p2_m:
-    value: 0.41807419165953363
+    value: 0.41557746083017627
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_n2_m:
-    value: 0.7149092032638314
+    value: 0.7195521870405932
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_p3_m:
-    value: 1.8199302348830308e-05
+    value: 1.6168172002517964e-07
     lower: 0.0
     upper: 10.0
     vary: true
@@ -151,7 +151,7 @@ parameters:
     vary: false
     unit: N
   thrust_p4_m:
-    value: 5.9295089236117475e-06
+    value: 5.0238985687408784e-08
     lower: 0.0
     upper: 10.0
     vary: true
@@ -163,7 +163,7 @@ parameters:
     vary: false
     unit: N
   k_p_t:
-    value: 6.025887657055412e-06
+    value: 6.034476133797103e-06
     lower: 0.0
     upper: 0.001
     vary: true
@@ -187,43 +187,43 @@ parameters:
     vary: false
     unit: N·m·s/rad
   fc_v:
-    value: 0.012381180115529989
+    value: 0.012375264970987588
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_v:
-    value: 7.752345259145709e-07
+    value: 6.9063257794621364e-09
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   fc_h:
-    value: 0.0031920800886453948
+    value: 0.0032069117190651826
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_h:
-    value: 0.0011491781448689372
+    value: 0.0011445190712953903
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   K_c_m:
-    value: 0.05989899686407024
+    value: 0.05973348720736062
     lower: -5.0
     upper: 5.0
     vary: true
     unit: '-'
   T_p_m:
-    value: 0.07868192591209698
+    value: 0.10829773648045819
     lower: 0.001
     upper: 20.0
     vary: true
     unit: s
   T_0_m:
-    value: 0.6384592018048328
+    value: 0.6747196156265712
     lower: 0.0
     upper: 20.0
     vary: true
@@ -267,5 +267,14 @@ estimation:
   linear_solver: mumps
   multistart: 1
   seed: 0
+  init_nodes: data
+  fallback: true
+  on_stall: single_shooting
+  exact_max_gap: 0.01
+  compile: false
+  uncertainty:
+    method: hac
+    bandwidth: auto
+    prewhiten: true
 description: 'discover_heli2dof_pitch with the effects accepted by trms-id discover:
   none'

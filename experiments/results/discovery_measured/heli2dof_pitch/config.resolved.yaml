@@ -1,6 +1,6 @@
 name: discover_heli2dof_pitch
 model:
-  file: /work/main/configs/models/heli2dof.py
+  file: configs/models/heli2dof.py
   terms:
     actuator_main:
       kind: lag
@@ -266,3 +266,12 @@ estimation:
   linear_solver: mumps
   multistart: 1
   seed: 0
+  init_nodes: data
+  fallback: true
+  on_stall: single_shooting
+  exact_max_gap: 0.01
+  compile: false
+  uncertainty:
+    method: hac
+    bandwidth: auto
+    prewhiten: true
