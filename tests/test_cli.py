@@ -105,7 +105,7 @@ def test_solver_failure_exits_1_and_keeps_folder(tmp_path, emps_data, capsys):
     res = json.loads((run / "result.json").read_text())
     assert res["success"] is False
     # max_iter bounds every phase of the solve strategy (the configured method, then its fallback)
-    phases = res["starts"][0]["phases"]
+    phases = res["multistart"][0]["phases"]
     assert phases and all(ph["iterations"] <= 1 for ph in phases)
     assert res["solver"]["iterations"] == sum(ph["iterations"] for ph in phases)
 
