@@ -152,7 +152,10 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
                 v = r[key]
                 assert v is not None and math.isfinite(v) and v > 0, (c["spec"]["name"], name, key, v)
         assert c["ratios"]["trms_id"]["time_over_trms_id"] == pytest.approx(1.0)
-        assert c["ratios"]["scipy"]["time_over_baseline"] == pytest.approx(1.0)
+        if c["spec"].get("peers") is not False:  # the scale case runs no baseline to compare with
+            assert c["ratios"]["scipy"]["time_over_baseline"] == pytest.approx(1.0)
+        else:
+            assert c["ratios"]["scipy"]["time_over_baseline"] is None
     sw = res["sweep"]["methods"]["trms_id"]
     assert sw["exponent_total"] is not None and math.isfinite(sw["exponent_total"])
     names = [t["name"] for t in res["targets"]]
