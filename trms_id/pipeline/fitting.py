@@ -203,12 +203,14 @@ def run_fit(config: FitConfig | str | Path, out: Path | None = None,
     params = apply_parameter_config(model.parameters, cfg.parameters, model.name)
     per_experiment = per_experiment_names(params, cfg.parameters)
     loaded = load_data(cfg, model)
-    check_data_support(cfg, model, params, loaded, per_experiment)
+    data_notes = check_data_support(cfg, model, params, loaded, per_experiment)
     options = estimation_options(cfg)
     problem = EstimationProblem(model, loaded.experiments["train"], params, options,
                                 per_experiment)  # validates inputs
     folder = create_run_folder(*default_run_folder(cfg, out))
     with run_status(folder) as status:
+        for note in data_notes:  # logged before the folder existed
+            status.warn(note)
         write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
         result = problem.solve(progress=progress)
         fitted = result.parameters

@@ -469,8 +469,10 @@ def _check_shooting_grid(cfg: FitConfig, loaded: LoadedData) -> None:
 
 
 def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loaded: LoadedData,
-                       per_experiment: Sequence[str] = ()) -> None:
+                       per_experiment: Sequence[str] = ()) -> list[str]:
     """Refuse training data that cannot support the unknowns, before any work (DataError naming the datasets).
+
+    Returns the warnings about data that are accepted (also logged), for the run's status.
 
     * a measured output that is exactly constant in every training record (a dead sensor, a wrong
       column or a scale of 0: it carries no information about the dynamics). Constant in some records
@@ -490,14 +492,16 @@ def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loade
             measured[o] = measured.get(o, 0) + 1
             if col.size and np.all(col == col[0]):
                 constant.setdefault(o, []).append((exp.name, float(col[0]), col.size))
+    notes: list[str] = []
     for o, recs in constant.items():
         where = ", ".join(f"{loaded.sources.get(n, n)} ({n}: {v:g} over {k} samples)" for n, v, k in recs)
         if len(recs) == measured[o]:
             raise DataError(f"{where}: output {o!r} is exactly constant in every training record: it carries no "
                             f"information to fit; check the column mapping and scale (data.columns.{o}) or leave "
                             f"{o} out of data.outputs")
-        log.warning("output %s is exactly constant in %s: a sensor dead there, a wrong column, or an axis held "
-                    "still in that run", o, where)
+        notes.append(f"output {o} is exactly constant in {where}: a sensor dead there, a wrong column, or an axis "
+                     "held still in that run")
+        log.warning("%s", notes[-1])
     n_res = sum(exp.n * len(exp.outputs) for exp in train)
     n_shared = sum(1 for p in params if p.vary and p.name not in per_experiment)
     n_own = len(per_experiment) * len(train)
@@ -510,6 +514,7 @@ def check_data_support(cfg: FitConfig, model: Model, params: ParameterSet, loade
                         f"support the fit; use longer records, fewer free parameters (vary: false) or fixed "
                         f"initial states (estimation.initial_states)")
     _check_shooting_grid(cfg, loaded)
+    return notes
 
 
 def continued_initial_state(model: Model, params: ParameterSet, loaded: LoadedData, name: str,
