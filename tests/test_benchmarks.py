@@ -164,7 +164,7 @@ def test_quick_benchmark_writes_well_formed_results(tmp_path):
         assert t["measured"] is not None, t
         assert t["pass"] is _expected_verdict(t), t  # the verdict follows from the measured value and target
     # the accuracy targets do not depend on the machine's speed: trms-id is as accurate as each peer
-    accuracy = [t for t in res["targets"] if "accuracy" in t["name"]]
+    accuracy = [t for t in res["targets"] if ": accuracy vs " in t["name"]]
     assert len(accuracy) == 2 and all(t["pass"] for t in accuracy), accuracy
     assert "| trms-id |" in md and "## Targets" in md
 
@@ -173,6 +173,9 @@ def _expected_verdict(t: dict) -> bool:
     """A benchmark target's verdict recomputed from its measured value and run.TARGETS (independent of run.py)."""
     name, v, tg = t["name"], t["measured"], run.TARGETS
     if "speed-up over" in name:
+        if isinstance(v, dict):  # the two did not reach equal accuracy: no speed-up can be claimed, only a time ratio
+            assert list(v) == ["time ratio (not at equal accuracy)"], v
+            return False
         return v >= (tg["speedup_scipy_1x30"] if "SciPy" in name else tg["speedup_peer_1x30"])
     if "accuracy" in name:
         return v["trms_id"] <= tg["accuracy_slack"] * v["peer"]
