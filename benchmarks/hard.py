@@ -315,8 +315,12 @@ def problem_names(quick: bool) -> list[str]:
 # Worker: one (problem, method), all starts
 # ======================================================================================================
 
-def run_method(prob: Problem, method: str, starts: list[dict], well: bool) -> list[dict]:
-    """Fit ``prob`` from every start with ``method``; one record per start (plus the well-started one)."""
+def run_method(prob: Problem, method: str, starts: list[dict], well: bool,
+               limits: dict | None = None) -> list[dict]:
+    """Fit ``prob`` from every start with ``method``; one record per start (plus the well-started one).
+
+    ``limits``: per-start wall-time limits of the peers, ``{"peer": s, "scipy": s}`` (defaults: the constants).
+    """
     import dataclasses
 
     import baselines as bl
@@ -325,6 +329,7 @@ def run_method(prob: Problem, method: str, starts: list[dict], well: bool) -> li
     runs = [("start", k, s) for k, s in enumerate(starts)]
     if well and prob.kind == "synthetic":
         runs.append(("well_started", -1, prob.reference))
+    limits = limits or {}
     recs = []
     for kind, k, start in runs:
         rec = {"start": k, "kind": kind}
@@ -349,7 +354,7 @@ def run_method(prob: Problem, method: str, starts: list[dict], well: bool) -> li
                 peer = prob.peer(start)
                 substeps = prob.options.integrator.substeps
                 r = bl.casadi_peer_fit(peer, substeps=substeps, tol=prob.options.tol,
-                                       max_iter=max(prob.options.max_iter, 200), max_wall_time=PEER_TIME_LIMIT)
+                                       max_iter=max(prob.options.max_iter, 200), max_wall_time=limits.get("peer", PEER_TIME_LIMIT))
                 rec.update(status=r.message, solver_success=r.success, iterations=r.iterations,
                            time=r.wall_time_build + r.wall_time_solve, own_cost=r.extra["cost"])
                 values = r.values
@@ -357,7 +362,7 @@ def run_method(prob: Problem, method: str, starts: list[dict], well: bool) -> li
             elif method == "scipy":
                 peer = prob.peer(start)
                 peer = dataclasses.replace(peer, rhs=bl.casadi_rhs(peer))
-                r = bl.scipy_fit(peer, restarts=20, time_limit=SCIPY_TIME_LIMIT)
+                r = bl.scipy_fit(peer, restarts=20, time_limit=limits.get("scipy", SCIPY_TIME_LIMIT))
                 rec.update(status=r.message, solver_success=r.success, iterations=r.iterations,
                            time=r.wall_time_build + r.wall_time_solve, own_cost=r.extra["cost"],
                            restarts=max(0, r.extra["calls"] - 1), simulations=r.extra["simulations"])
@@ -388,7 +393,7 @@ def worker(job: dict) -> dict:
         import dataclasses
         prob.options = dataclasses.replace(prob.options, **job["estimator_options"])
     starts = prob.starts[:job["max_starts"]] if job.get("max_starts") else prob.starts
-    return {"problem": prob.name, "method": job["method"], "records": run_method(prob, job["method"], starts, True),
+    return {"problem": prob.name, "method": job["method"], "records": run_method(prob, job["method"], starts, True, job.get("limits")),
             "setup_time": None, "elapsed": time.perf_counter() - t0,
             "info": {"kind": prob.kind, "description": prob.description, "free": prob.free,
                      "n_samples": int(sum(e.n for e in prob.experiments)), "n_experiments": len(prob.experiments),
@@ -507,6 +512,11 @@ def to_markdown(results: dict) -> str:
              f"≥ {TARGET_RATE:.0%} of starts on every problem, median time to success ≤ {TARGET_TIME:g}× "
              "the well-started fit (synthetic problems: start at truth × (1.3, 0.7, 1.5, 0.8, 1.2, 0.75)).", "",
              f"casiopeia: not run — {results['casiopeia']['reason']}.", "",
+             f"Peer limits: the SciPy baseline runs the first {meta.get('scipy_starts', SCIPY_STARTS)} starts of "
+             f"each synthetic problem and stops at {meta.get('scipy_time_limit_s', SCIPY_TIME_LIMIT):g} s per start "
+             f"with its best point so far; the CasADi peer stops at "
+             f"{meta.get('peer_time_limit_s', PEER_TIME_LIMIT):g} s per start (IPOPT max_wall_time). A start "
+             "stopped there counts as a success only if its cost reached the best.", "",
              "## Summary: trms-id default", "",
              "| problem | starts | success | median / p90 time to success s | well-started s | median / well-started | "
              "target |", "|---|---|---|---|---|---|---|"]
@@ -553,7 +563,8 @@ def _meta(args) -> dict:
             "python": platform.python_version(), "casadi": ca.__version__, "scipy": scipy.__version__,
             "numpy": np.__version__, "commit": commit, "command": "python benchmarks/hard.py " + " ".join(sys.argv[1:]),
             "success_rtol": SUCCESS_RTOL, "targets": {"rate": TARGET_RATE, "time_over_well_started": TARGET_TIME},
-            "scipy_starts": SCIPY_STARTS, "scipy_time_limit_s": SCIPY_TIME_LIMIT}
+            "scipy_starts": args.scipy_starts, "scipy_time_limit_s": args.scipy_time_limit,
+            "peer_time_limit_s": args.peer_time_limit}
 
 
 def compare_with_reference(results: dict, reference: dict, cost_rtol: float = QUICK_COST_RTOL) -> list[str]:
@@ -598,6 +609,12 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", default=None, help=f"comma-separated subset of {', '.join(METHODS)}")
     ap.add_argument("--starts", type=int, default=None, help=f"random starts per synthetic problem ({N_STARTS})")
     ap.add_argument("--out", default=None, help="output folder (default: this folder; benchmarks/quick/ with --quick)")
+    ap.add_argument("--scipy-time-limit", type=float, default=SCIPY_TIME_LIMIT,
+                    help=f"s per start for the SciPy baseline (default {SCIPY_TIME_LIMIT:g})")
+    ap.add_argument("--scipy-starts", type=int, default=SCIPY_STARTS,
+                    help=f"starts per synthetic problem for the SciPy baseline (default {SCIPY_STARTS})")
+    ap.add_argument("--peer-time-limit", type=float, default=PEER_TIME_LIMIT,
+                    help=f"s per start for the CasADi peer (IPOPT max_wall_time; default {PEER_TIME_LIMIT:g})")
     ap.add_argument("--no-isolate", action="store_true", help="run the workers in this process")
     ap.add_argument("--update-reference", action="store_true", help="with --quick: rewrite the committed reference")
     ap.add_argument("--estimator-options", default="{}",
@@ -637,7 +654,8 @@ def main(argv=None) -> int:
             if method == "casiopeia":
                 continue
             job = {"problem": name, "method": method, "quick": args.quick, "n_starts": n_starts,
-                   "max_starts": SCIPY_STARTS if method == "scipy" else None,
+                   "max_starts": args.scipy_starts if method == "scipy" else None,
+                   "limits": {"peer": args.peer_time_limit, "scipy": args.scipy_time_limit},
                    "estimator_options": json.loads(args.estimator_options)}
             res = worker(job) if args.no_isolate else run_isolated(job, WORKER_TIMEOUT)
             info = info or res.get("info")

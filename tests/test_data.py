@@ -134,6 +134,77 @@ def test_every_defect_is_a_data_error_naming_file_and_column(tmp_path, csv_text,
         read_dataset(path)
 
 
+def _large_csv(tmp_path, rows=40_000):
+    """A canonical file of several streaming blocks (``CSV_BLOCK_BYTES``), its text and its dataset."""
+    from trms_id.data.dataset import CSV_BLOCK_BYTES
+
+    ds = _dataset(n=rows, seed=3)
+    path = write_dataset(ds, tmp_path)
+    text = path.read_text()
+    assert len(text) > 4 * CSV_BLOCK_BYTES  # the defects below sit past the first block
+    return path, text, ds
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda lines, k: lines.__setitem__(k, lines[k].replace(",", ", ", 1)), r"row {k} .*is not a number"),
+    (lambda lines, k: lines.__setitem__(k, lines[k].replace(",", ",\t", 1)), r"row {k} .*is not a number"),
+    (lambda lines, k: lines.__setitem__(k, '"' + lines[k] + '"'), r"row {k} .*is not a number"),
+    (lambda lines, k: lines.__setitem__(k, lines[k] + "\r" + lines[k + 1]), r"row {k} .*has 9 field"),
+    (lambda lines, k: lines.insert(k, ""), r"row {k} \(line {line}\) has 1 field"),
+    (lambda lines, k: lines.__setitem__(k, lines[k].replace(",", ",abc", 1)), r"row {k} .*'abc.*' is not a number"),
+])
+def test_defects_past_the_first_streaming_block_are_found(tmp_path, edit, match):
+    """The streamed fast path must refuse what the strict reader refuses, wherever in the file it is."""
+    path, text, _ = _large_csv(tmp_path)
+    lines = text.split("\n")
+    k = 30_000  # a data row (line k + 1), far past the first block
+    edit(lines, k)
+    path.write_text("\n".join(lines))
+    with pytest.raises(DataError, match=match.format(k=k, line=k + 1)):
+        read_dataset(path)
+
+
+def test_large_file_reads_exactly_with_crlf_and_counts_surplus_rows(tmp_path):
+    path, text, ds = _large_csv(tmp_path)
+    path.write_bytes(text.replace("\n", "\r\n").encode())  # CRLF throughout: block edges split some pairs
+    back = read_dataset(path)
+    assert _bits(back.t) == _bits(ds.t) and all(_bits(back[k]) == _bits(ds[k]) for k in ds.names)
+    # more rows than the sidecar says: the message gives the real count, not the capacity read so far
+    extra = "".join(f"{(ds.n + i) * 0.01!r},0,0,0,0\n" for i in range(3))
+    path.write_text(text + extra)
+    with pytest.raises(DataError, match=rf"has {ds.n + 3} data rows but the sidecar .* says rows: {ds.n}"):
+        read_dataset(path)
+
+
+@pytest.mark.parametrize("reads, flagged", [
+    ([b"1,2\r", b"\n3,4\n"], False),        # a CRLF split between two blocks is allowed
+    ([b"1,2\r", b"3,4\n"], True),            # a lone CR at a block's end
+    ([b"1,2\r\n3,4\r5,6\n"], True),         # a lone CR inside a block
+    ([b"1,2\n", b" 3,4\n"], True),           # a blank in a later block
+])
+def test_strict_block_scan_sees_across_block_edges(reads, flagged):
+    import io
+
+    from trms_id.data.dataset import _StrictBlocks
+
+    data = b"".join(reads)
+    stream = _StrictBlocks(io.BytesIO(data))
+    got = b"".join(stream.read(len(r)) for r in reads)
+    assert got == data and stream.flagged is flagged
+
+
+def test_parquet_streams_row_groups_and_reads_exactly(tmp_path):
+    import pyarrow.parquet as pq
+
+    from trms_id.data.dataset import PARQUET_ROW_GROUP
+
+    ds = _dataset(n=3 * PARQUET_ROW_GROUP + 17, seed=5)
+    path = write_dataset(ds, tmp_path, format="parquet")
+    assert pq.ParquetFile(path).metadata.num_row_groups == 4
+    back = read_dataset(path)
+    assert _bits(back.t) == _bits(ds.t) and all(_bits(back[k]) == _bits(ds[k]) for k in ds.names)
+
+
 def test_missing_files_and_required_columns(tmp_path):
     with pytest.raises(DataError, match=r"nope\.csv: dataset file does not exist"):
         read_dataset(tmp_path / "nope.csv")

@@ -134,29 +134,41 @@ def validate_dataset(ds: Dataset, required: Iterable[str] = (), source: str = ""
     return _validate(ds, tuple(required), source, rtol, sample_time, lines=False)
 
 
+_CHECK_BLOCK = 1 << 16  # samples per block of the value and time checks
+
+
+def _check_finite(ds: Dataset, src: str, lines: bool) -> None:
+    """Every value finite; the first non-finite one is a DataError naming its column and row."""
+    for name, values in (("t", ds.t), *ds.signals.items()):
+        if np.isfinite(values).all():  # a one-byte mask per sample; the rare failure is located below
+            continue
+        bad = np.flatnonzero(~np.isfinite(values))
+        k = int(bad[0])
+        raise DataError(f"{src}: column {name!r}, {_row(k, lines)}: value {float(values[k])!r} is not finite "
+                        f"({bad.size} non-finite value(s) in this column)")
+
+
 def _validate(ds: Dataset, required: tuple[str, ...], source: str, rtol: float, sample_time: float | None,
               lines: bool) -> Dataset:
     src = source or f"dataset {ds.name}"
     if ds.n < 2:
         raise DataError(f"{src}: has {ds.n} sample(s); a dataset needs at least 2")
-    for name, values in (("t", ds.t), *ds.signals.items()):
-        bad = np.flatnonzero(~np.isfinite(values))
+    _check_finite(ds, src, lines)
+    t = ds.t
+    nominal = float(np.median(np.diff(t))) if sample_time is None else float(sample_time)
+    # in blocks: whole-record temporaries (steps, masks) would double the peak memory of a large read
+    for i in range(0, t.size - 1, _CHECK_BLOCK):
+        d = np.diff(t[i:i + _CHECK_BLOCK + 1])
+        bad = np.flatnonzero(d <= 0)
         if bad.size:
-            k = int(bad[0])
-            raise DataError(f"{src}: column {name!r}, {_row(k, lines)}: value {float(values[k])!r} is not finite "
-                            f"({bad.size} non-finite value(s) in this column)")
-    d = np.diff(ds.t)
-    bad = np.flatnonzero(d <= 0)
-    if bad.size:
-        k = int(bad[0]) + 1
-        raise DataError(f"{src}: column 't', {_row(k, lines)}: time {float(ds.t[k])!r} s does not increase "
-                        f"(previous sample {float(ds.t[k - 1])!r} s)")
-    nominal = float(np.median(d)) if sample_time is None else float(sample_time)
-    bad = np.flatnonzero(np.abs(d - nominal) > rtol * nominal)
-    if bad.size:
-        k = int(bad[0]) + 1
-        raise DataError(f"{src}: column 't', {_row(k, lines)}: time step {float(d[k - 1])!r} s differs from the sample "
-                        f"time {nominal!r} s (time must be uniform to {rtol:g}·dt)")
+            k = i + int(bad[0]) + 1
+            raise DataError(f"{src}: column 't', {_row(k, lines)}: time {float(t[k])!r} s does not increase "
+                            f"(previous sample {float(t[k - 1])!r} s)")
+        bad = np.flatnonzero(np.abs(d - nominal) > rtol * nominal)
+        if bad.size:
+            k = i + int(bad[0]) + 1
+            raise DataError(f"{src}: column 't', {_row(k, lines)}: time step {float(t[k] - t[k - 1])!r} s differs "
+                            f"from the sample time {nominal!r} s (time must be uniform to {rtol:g}·dt)")
     missing = [c for c in required if c not in ds.signals]
     if missing:
         raise DataError(f"{src}: missing required column {missing[0]!r} (columns: {', '.join(ds.names) or 'none'})")
@@ -243,7 +255,7 @@ def write_dataset(ds: Dataset, folder: str | Path, format: str = "csv") -> Path:
     else:
         pa, pq = _pyarrow("write Parquet")
         table = pa.table({"t": ds.t, **{n: ds[n] for n in ds.names}})
-        pq.write_table(table, data_path)
+        pq.write_table(table, data_path, row_group_size=PARQUET_ROW_GROUP)
     # a stale file of the other format would make the sidecar ambiguous
     other.unlink(missing_ok=True)
     data_path.with_suffix(".yaml").write_bytes(text.encode("utf-8"))
@@ -263,6 +275,10 @@ def _pyarrow(what: str):
 # ASCII digits only: float() would also take other scripts' digits, which no logger writes.
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NONFINITE = {f"{s}{w}" for s in ("", "+", "-") for w in ("nan", "inf", "infinity")}
+CSV_BLOCK_BYTES = 1 << 18
+"""Bytes per block of the streaming CSV parse (peak memory beyond the arrays is a few blocks)."""
+PARQUET_ROW_GROUP = 1 << 16
+"""Rows per Parquet row group written, and per batch read: a reader holds one row group at a time."""
 
 
 def dataset_files(path: str | Path) -> tuple[Path, Path]:
@@ -329,9 +345,9 @@ def read_dataset(path: str | Path, required: Iterable[str] = (), rtol: float = U
     data_path, yaml_path = dataset_files(path)
     side = _read_sidecar(yaml_path)
     if data_path.suffix == ".csv":
-        header, columns = _read_csv(data_path)
+        header, columns = _read_csv(data_path, side["rows"])
     else:
-        header, columns = _read_parquet(data_path)
+        header, columns = _read_parquet(data_path, side["rows"])
     if columns[0].size != side["rows"]:
         raise DataError(f"{data_path}: has {columns[0].size} data rows but the sidecar {yaml_path.name} says "
                         f"rows: {side['rows']} (truncated or appended file?)")
@@ -351,12 +367,7 @@ def read_dataset(path: str | Path, required: Iterable[str] = (), rtol: float = U
 
 def _validate_values(ds: Dataset, required: tuple[str, ...], src: str, lines: bool) -> Dataset:
     """The checks of :func:`_validate` that do not concern the time base (finite values, columns, units)."""
-    for name, values in (("t", ds.t), *ds.signals.items()):
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            k = int(bad[0])
-            raise DataError(f"{src}: column {name!r}, {_row(k, lines)}: value {float(values[k])!r} is not finite "
-                            f"({bad.size} non-finite value(s) in this column)")
+    _check_finite(ds, src, lines)
     missing = [c for c in required if c not in ds.signals]
     if missing:
         raise DataError(f"{src}: missing required column {missing[0]!r} (columns: {', '.join(ds.names) or 'none'})")
@@ -439,80 +450,120 @@ def _check_column_names(header: list[str], where: str) -> None:
         seen.add(name)
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[np.ndarray]]:
+def _read_csv(path: Path, rows: int) -> tuple[list[str], list[np.ndarray]]:
     """Header and columns of a canonical CSV: plain comma-separated numbers, no quoting.
 
-    The fast path parses the numbers with pyarrow (multi-threaded, correctly rounded, so the round trip
-    stays exact). Anything it does not take as plain numbers goes to :func:`_diagnose_csv`, which names
-    the file, row and column of the first defect. Bytes that pyarrow would tolerate but the format does
-    not (blanks, quotes, a carriage return other than in CRLF) send the file to the strict path as well.
+    The fast path streams the file through pyarrow's CSV reader (correctly rounded, so the round trip stays
+    exact) in blocks, copying each parsed batch into arrays allocated once for the ``rows`` the sidecar
+    states: neither the file's bytes nor a whole Arrow table are ever held, so the peak memory is the arrays
+    plus a few blocks. Every block is scanned as it is read for bytes that pyarrow would tolerate but the
+    format does not (blanks and tabs, which it trims; quotes; a carriage return outside CRLF, which it takes
+    as a line end); a blank line it refuses itself (an empty field is not a number). Anything the fast path does not take goes to :func:`_diagnose_csv`, which names the
+    file, row and column of the first defect.
     """
     try:
-        data = path.read_bytes()
+        fh = open(path, "rb")
     except OSError as exc:
         raise DataError(f"{path}: cannot read ({exc.strerror})") from None
-    if not data[:4096].strip() and not data.strip():  # the slice spares a copy of a large file
-        raise DataError(f"{path}: file is empty")
-    nl = data.find(b"\n")
-    header = _header(path, data if nl < 0 else data[:nl])
-    start = len(data) if nl < 0 else nl + 1
-    if not data[start:start + 4096].strip(b"\r\n"):  # no data rows, or only blank lines
-        return header, _diagnose_csv(path, data, header)
-    # find/count with a start offset scan the buffer in place (memchr), no copy of the body
-    cr = data.find(b"\r", start)
-    strict_only = (data.find(b" ", start) >= 0 or data.find(b"\t", start) >= 0 or data.find(b'"', start) >= 0
-                   or data.find(b"\n\n", start) >= 0
-                   or (cr >= 0 and data.count(b"\r", start) != data.count(b"\r\n", start)))
-    if not strict_only:
-        columns = _fast_columns(data, start, header)
-        if columns is not None:
-            return header, columns
-    return header, _diagnose_csv(path, data, header)
+    with fh:
+        first = fh.readline()
+        if not first.strip() and not fh.read(4096).strip():
+            raise DataError(f"{path}: file is empty")
+        header = _header(path, first[:-1] if first.endswith(b"\n") else first)
+        body = fh.tell()
+        peek = fh.read(4096)
+        fh.seek(body)
+        if peek.strip(b"\r\n"):  # there are data rows
+            columns = _stream_columns(fh, header, rows)
+            if columns is not None:
+                return header, columns
+    return header, _diagnose_csv(path, path.read_bytes(), header)
 
 
-def _fast_columns(data: bytes, start: int, header: list[str]) -> list[np.ndarray] | None:
-    """Columns parsed by pyarrow, or None when it refuses the text (the strict path then says why)."""
+class _StrictBlocks:
+    """A read-only binary stream over an open file that flags, block by block, what the strict format forbids.
+
+    pyarrow pulls the blocks; a flagged block makes the fast path give way to the strict reader. A CR is
+    allowed only before an LF; the byte before each block is kept so that a CRLF split between blocks passes.
+    """
+
+    closed = False
+
+    def __init__(self, fh):
+        self._fh = fh
+        self._last = b""
+        self.flagged = False
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return False
+
+    def close(self) -> None:  # the caller owns the file
+        pass
+
+    def read(self, n: int = -1) -> bytes:
+        block = self._fh.read(n)
+        if block and not self.flagged:
+            # single-byte finds are memchr scans; blank lines need none (pyarrow refuses an empty field)
+            self.flagged = (block.find(b" ") >= 0 or block.find(b"\t") >= 0 or block.find(b'"') >= 0
+                            or (self._last == b"\r" and block[:1] != b"\n")
+                            or (block.find(b"\r") >= 0
+                                and block.count(b"\r") != block.count(b"\r\n") + (block[-1:] == b"\r")))
+            self._last = block[-1:]
+        return block
+
+
+def _stream_columns(fh, header: list[str], rows: int) -> list[np.ndarray] | None:
+    """Columns parsed by pyarrow in blocks, or None when it or the scan refuses the text (strict path says why)."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
+    stream = _StrictBlocks(fh)
+    out = [np.empty(rows) for _ in header]
+    k = 0
     try:
-        table = pacsv.read_csv(
-            pa.BufferReader(pa.py_buffer(data)[start:]),  # zero-copy: the rows after the header
-            read_options=pacsv.ReadOptions(column_names=header, use_threads=True, block_size=1 << 22),
+        reader = pacsv.open_csv(
+            pa.PythonFile(stream, mode="r"),
+            # small blocks and the system allocator keep the peak near the arrays (benchmarks/reading.md:
+            # 1 MB blocks or Arrow's default pool hold 30-50 MB more for 10⁶ rows, for 10 % less time)
+            read_options=pacsv.ReadOptions(column_names=header, use_threads=True, block_size=CSV_BLOCK_BYTES),
             parse_options=pacsv.ParseOptions(delimiter=",", quote_char=False, escape_char=False,
                                              newlines_in_values=False, ignore_empty_lines=False),
             convert_options=pacsv.ConvertOptions(column_types={n: pa.float64() for n in header}, null_values=[],
                                                  strings_can_be_null=False, quoted_strings_can_be_null=False,
-                                                 check_utf8=False))
+                                                 check_utf8=False),
+            memory_pool=pa.system_memory_pool())
+        for batch in reader:
+            if stream.flagged:
+                return None
+            m = batch.num_rows
+            if k + m > rows:  # more rows than the sidecar says: count them, the caller reports the number
+                k += m
+                continue
+            for j, arr in enumerate(out):
+                col = batch.column(j)
+                if col.null_count:
+                    return None
+                arr[k:k + m] = _arrow_values(col)
+            k += m
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError, pa.ArrowException):
         return None
-    if table.num_rows == 0:
+    if stream.flagged or k == 0:
         return None
-    out = []
-    for name in header:
-        col = table.column(name)
-        if col.null_count:
-            return None
-        out.append(_column_array(col))
-    return out
+    if k > rows:  # placeholder columns: only the count matters, read_dataset refuses the file
+        return [np.empty(k)] + [np.empty(0) for _ in out[1:]]
+    return out if k == rows else [a[:k].copy() for a in out]
 
 
-def _column_array(col) -> np.ndarray:
-    """A float64 numpy array of a null-free pyarrow column: zero-copy views of its chunks, joined once.
-
-    The data buffer is read directly: ``Array.to_numpy`` imports pandas, which alone costs more than
-    the read.
-    """
+def _arrow_values(col) -> np.ndarray:
+    """A float64 view of a null-free pyarrow array's data buffer (no pandas import, no copy)."""
     import pyarrow as pa
 
     if not pa.types.is_float64(col.type):
         col = col.cast(pa.float64())
-    chunks = [np.frombuffer(c.buffers()[1], dtype=np.float64, count=len(c), offset=c.offset * 8)
-              for c in col.chunks if len(c)]
-    if not chunks:
-        return np.zeros(0)
-    # owned and writeable, independent of the Arrow buffers (which are freed with the table)
-    return np.concatenate(chunks) if len(chunks) > 1 else chunks[0].copy()
+    return np.frombuffer(col.buffers()[1], dtype=np.float64, count=len(col), offset=col.offset * 8)
 
 
 def _diagnose_csv(path: Path, data: bytes, header: list[str]) -> list[np.ndarray]:
@@ -543,27 +594,42 @@ def _diagnose_csv(path: Path, data: bytes, header: list[str]) -> list[np.ndarray
     return [np.array(c, dtype=float) for c in columns]
 
 
-def _read_parquet(path: Path) -> tuple[list[str], list[np.ndarray]]:
-    """Header and float64 columns of a canonical Parquet file (``t`` first)."""
+def _read_parquet(path: Path, rows: int) -> tuple[list[str], list[np.ndarray]]:
+    """Header and float64 columns of a canonical Parquet file (``t`` first), read in row batches.
+
+    ``ParquetFile`` rather than ``pq.read_table``: the latter goes through ``pyarrow.dataset``, whose import
+    pulls in pandas (half a second). Batches are copied into arrays allocated once, as for CSV.
+    """
     pa, pq = _pyarrow("read Parquet")
     try:
-        table = pq.read_table(path)
+        # no pre-buffering and one thread: otherwise the reader fetches every column chunk ahead of the batches
+        pf = pq.ParquetFile(path, pre_buffer=False, memory_map=False)
+        header = list(pf.schema_arrow.names)
+        if not header or header[0] != "t":
+            raise DataError(f"{path}: the first column must be 't' (time in s), got {header[:1]}")
+        _check_column_names(header, str(path))
+        n = pf.metadata.num_rows
+        if n == 0:
+            raise DataError(f"{path}: has no data rows")
+        for name, typ in zip(header, pf.schema_arrow.types):
+            if not (pa.types.is_floating(typ) or pa.types.is_integer(typ)):
+                raise DataError(f"{path}: column {name!r} has type {typ}, expected numbers")
+        if n != rows:  # the caller reports the mismatch with the sidecar
+            return header, [np.empty(n)] + [np.empty(0) for _ in header[1:]]
+        out = [np.empty(n) for _ in header]
+        k = 0
+        for batch in pf.iter_batches(batch_size=PARQUET_ROW_GROUP, use_threads=False):
+            m = batch.num_rows
+            for j, (name, arr) in enumerate(zip(header, out)):
+                col = batch.column(j)
+                if col.null_count:
+                    i = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
+                    raise DataError(f"{path}: column {name!r}, {_row(k + i, False)}: value is missing (null)")
+                arr[k:k + m] = _arrow_values(col)
+            k += m
+    except DataError:
+        raise
     except (pa.ArrowException, OSError, ValueError) as exc:
         raise DataError(f"{path}: cannot read Parquet ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})") \
             from None
-    header = list(table.column_names)
-    if not header or header[0] != "t":
-        raise DataError(f"{path}: the first column must be 't' (time in s), got {header[:1]}")
-    _check_column_names(header, str(path))
-    if table.num_rows == 0:
-        raise DataError(f"{path}: has no data rows")
-    out = []
-    for name in header:
-        col = table.column(name)
-        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
-            raise DataError(f"{path}: column {name!r} has type {col.type}, expected numbers")
-        if col.null_count:
-            k = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
-            raise DataError(f"{path}: column {name!r}, {_row(k, False)}: value is missing (null)")
-        out.append(_column_array(col))
     return header, out
