@@ -164,6 +164,18 @@ def test_every_way_out_of_a_fit_leaves_a_final_status(ws, tmp_path, capsys, monk
     assert st["status"] == status and text in st["message"], st
 
 
+@pytest.mark.parametrize("exc, code, text", [(KeyboardInterrupt(), 130, "SIGINT"), (Terminated(), 143, "SIGTERM")],
+                         ids=["sigint", "sigterm"])
+def test_an_interrupted_discover_leaves_status_interrupted(tmp_path, monkeypatch, exc, code, text):
+    """discover goes through the same run_status as fit: an interrupt is 'interrupted', not 'error'."""
+    _raise_in(monkeypatch, "trms_id.discovery.discover", exc)
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    out = tmp_path / "d"
+    assert main(["discover", str(cfg), "--out", str(out), "--workers", "1"]) == code
+    st = _status(out)
+    assert st["status"] == "interrupted" and text in st["message"], st
+
+
 def test_run_status_without_finish_is_an_error_and_collects_warnings(tmp_path):
     import logging
 

@@ -147,8 +147,11 @@ def test_n_starts_at_best_counts_the_starts_at_the_best_cost(first_order_data):
                    EstimationOptions(multistart=4, seed=2))
     costs = np.array([s.cost for s in res.starts])
     best = res.starts[res.best_start].cost
-    expected = int(np.sum([s.success and abs(s.cost - best) <= 1e-6 * abs(best) for s in res.starts]))
+    # converged or not, a start counts when it reached the kept start's cost (the one definition, shared
+    # with the diagnostics that status.json and the report print)
+    expected = int(np.sum([np.isfinite(s.cost) and s.cost <= best + 1e-6 * abs(best) for s in res.starts]))
     assert res.n_starts_at_best == expected >= 1
+    assert res.diagnostics.starts_at_best == expected and res.diagnostics.n_starts == 4
     assert res.cost == pytest.approx(np.nanmin(costs[[s.success for s in res.starts]]))
     assert f"{expected} reached its cost" in res.message
     d = res.to_dict()

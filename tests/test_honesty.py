@@ -269,6 +269,23 @@ def test_three_way_null_direction_with_an_initial_state_is_named_as_a_combinatio
                                     "δa/a + 0.5·δb/b − 0.5·δc/c + δrun.x0[h]/(0.8 m) is not determined")
 
 
+def test_an_offset_confounded_with_a_large_initial_state_names_both():
+    """y = x0 + offset with a small offset and a state of large scale: in natural coordinates the state's
+    weight is 0.002, below the listing threshold. It must still be named, and the offset must not be said
+    to "not influence the outputs" (its column is not zero)."""
+    rng = np.random.default_rng(1)
+    n = 300
+    entries = [Entry("offset", 0.002, 0.002, True, "rad"), Entry("run.x0[q]", 0.0, 1.0, False, "rad"),
+               Entry("a", 1.5, 1.5, True)]
+    J = np.column_stack([0.002 * np.ones(n), np.ones(n), rng.normal(size=n)])  # scaled-coordinate columns
+    unc = analyse(J.T @ J, 290.0, n, entries)
+    (conf,) = unc.report.confounded
+    assert set(conf.parameters) == {"offset", "run.x0[q]"}
+    assert conf.sentence.startswith("offset and run.x0[q] are confounded")
+    assert "does not influence" not in conf.sentence
+    assert conf.parameters["run.x0[q]"] == pytest.approx(-0.002, rel=1e-6)
+
+
 # --- degenerate data (#15 item 16) ----------------------------------------------------------------------
 
 def test_two_row_and_constant_output_datasets_are_refused_naming_the_dataset(tmp_path, emps_data, emps_model,

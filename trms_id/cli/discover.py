@@ -29,7 +29,7 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     from ..pipeline import (apply_parameter_config, check_data_support, estimation_options, load_data,
                             model_from_config, resolved_config)
     from ..reporting.discovery_report import write_discovery
-    from ..reporting.run_folder import create_run_folder, write_status, write_yaml
+    from ..reporting.run_folder import create_run_folder, run_status, write_yaml
 
     cfg = load_config(config)
     model = model_from_config(cfg.model)
@@ -44,8 +44,10 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     folder = create_run_folder(out or (cfg.report.folder and Path(str(cfg.report.folder) + "-discover"))
                                or Path.cwd() / "runs" / f"{cfg.name}-discover")
     write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
-    write_status(folder, "running")
-    try:
+    from ..discovery.verdicts import plain
+
+    # every way out leaves a final status: interrupted (Ctrl-C, SIGTERM), error, or the verdict's
+    with run_status(folder) as status:
         res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions(),
                        initial_additions=initial_additions, candidates=tuple(cfg.model.candidates or ()))
         augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
@@ -58,13 +60,8 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
                                     f"{', '.join(res.found) or 'none'}")
         write_discovery(folder, res, augmented_config=augmented, title=f"Discovery — {cfg.name}",
                         plots=bool(getattr(cfg.report, "plots", True)))
-    except BaseException as exc:  # every way out leaves a final status (KeyboardInterrupt included)
-        write_status(folder, "error", f"{type(exc).__name__}: {exc}")
-        raise
-    from ..discovery.verdicts import plain
-
-    write_status(folder, "converged" if res.exit_code == 0 else "failed",
-                 f"verdict {res.verdict}: {plain(res.headline)}")
+        status.finish("converged" if res.exit_code == 0 else "failed",
+                      f"verdict {res.verdict}: {plain(res.headline)}")
     return folder, res
 
 

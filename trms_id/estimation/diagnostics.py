@@ -181,30 +181,21 @@ def _safe(v) -> float | None:
 
 # --- pieces ------------------------------------------------------------------------------------
 
-def starts_at_best(starts: Sequence, rtol: float = STARTS_AT_BEST_RTOL) -> int:
-    """Number of starts whose final cost is within ``rtol`` (relative) of the lowest finite cost.
+def starts_at_best(starts: Sequence, best_cost: float | None = None, rtol: float = STARTS_AT_BEST_RTOL) -> int:
+    """Number of starts whose final cost is within ``rtol`` (relative) of the best cost.
 
-    ``starts`` are :class:`~trms_id.estimation.result.StartRecord` s (or anything with ``cost``).
-    A single start counts as 1 when its cost is finite.
+    The one count of "k of n starts reached the best cost" (the estimator's result, its message, the
+    diagnostics and status.json all use it). ``starts`` are
+    :class:`~trms_id.estimation.result.StartRecord` s (or anything with ``cost``); ``best_cost`` is the
+    cost of the start the estimator kept (it prefers converged starts), else the lowest finite cost. A
+    start counts whether or not its solver converged: it reached the same cost.
     """
     costs = [float(s.cost) for s in starts if s.cost is not None and math.isfinite(float(s.cost))]
-    if not costs:
+    if best_cost is None:
+        best_cost = min(costs, default=math.nan)
+    if not costs or not math.isfinite(best_cost):
         return 0
-    best = min(costs)
-    return sum(c <= best + rtol * abs(best) for c in costs)
-
-
-def result_starts_at_best(result) -> tuple[int, int]:
-    """(starts at the best cost, starts) of an estimation result.
-
-    Uses the estimator's own count (``result.n_starts_at_best``) when it records one, else counts
-    from ``result.starts``.
-    """
-    n = len(getattr(result, "starts", ()) or ()) or 1
-    own = getattr(result, "n_starts_at_best", None)
-    if own is not None:
-        return int(own), n
-    return (starts_at_best(result.starts) if result.starts else 1), n
+    return sum(c <= best_cost + rtol * abs(best_cost) + 1e-15 for c in costs)
 
 
 def noise_variance(y: np.ndarray) -> float:
@@ -415,7 +406,7 @@ def whiteness_findings(pvalues: Mapping[str, Mapping[str, float]], method: str,
 def diagnose(success: bool, estimates: Sequence, report, baselines: Sequence[OutputBaseline],
              starts: Sequence, cost_free_run: float, cost_start: float,
              whiteness: Mapping[str, Mapping[str, float]], uncertainty_method: str,
-             extra: Iterable[Finding] = ()) -> FitDiagnostics:
+             extra: Iterable[Finding] = (), best_cost: float | None = None) -> FitDiagnostics:
     """Everything judged on the training data (held-out checks are added by the caller).
 
     Parameters
@@ -434,6 +425,8 @@ def diagnose(success: bool, estimates: Sequence, report, baselines: Sequence[Out
         The covariance method used (selects the advice on coloured residuals).
     extra : iterable of Finding
         Findings made elsewhere (per-record checks).
+    best_cost : float, optional
+        Cost of the kept start (default: the lowest), for :func:`starts_at_best`.
     """
     findings: list[Finding] = []
     if success:
@@ -441,7 +434,7 @@ def diagnose(success: bool, estimates: Sequence, report, baselines: Sequence[Out
     findings += list(extra) if success else [f for f in extra if f.severity == "warning"]
     findings += identifiability_findings(estimates, report, success)
     findings += whiteness_findings(whiteness, uncertainty_method)
-    n_best = starts_at_best(starts) if starts else 1
+    n_best = starts_at_best(starts, best_cost) if starts else 1
     return FitDiagnostics(bool(success), tuple(findings), tuple(baselines), n_best, max(len(starts), 1),
                           float(cost_free_run), float(cost_start),
                           {e: dict(d) for e, d in whiteness.items()})

@@ -20,7 +20,7 @@ from ..params import ParameterSet
 from ..simulation import simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
-from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings
+from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
@@ -461,7 +461,7 @@ class EstimationProblem:
         best = self._best_start(records)
         t_solve = time.perf_counter() - t0
         w, message, history = sols[best]
-        at_best = self._n_at_best(records, best)
+        at_best = starts_at_best(records, records[best].cost)
         if len(records) > 1:
             message += f"; best of {len(records)} starts (start {best}; {at_best} reached its cost within 1e-6)"
         result = self._analyse(w, records, best, message, history, t_solve)
@@ -627,13 +627,6 @@ class EstimationProblem:
                                                for e in range(len(self.experiments))])
         raise TypeError("unknown NLP pair")
 
-    def _n_at_best(self, records: Sequence[StartRecord], best: int) -> int:
-        low = records[best].cost
-        if not math.isfinite(low):
-            return 0
-        pool = [r for r in records if r.success] if records[best].success else list(records)
-        return sum(1 for r in pool if math.isfinite(r.cost) and r.cost <= low + 1e-6 * abs(low) + 1e-15)
-
     @staticmethod
     def _best_start(records: Sequence[StartRecord]) -> int:
         """Lowest cost among converged starts (else among all); ties within 1e-9 go to the earliest."""
@@ -779,7 +772,8 @@ class EstimationProblem:
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
-                               _weighted_cost(ys, y_start, outs, weights), whiteness, unc.method, record_notes)
+                               _weighted_cost(ys, y_start, outs, weights), whiteness, unc.method, record_notes,
+                               best_cost=rec.cost)
 
         fits = []
         off = nth

@@ -283,11 +283,14 @@ def direction_text(names: Sequence[str], weights: Sequence[float], entries: Sequ
     return "".join(out)
 
 
-def _describe(names: list[str], weights: list[float], entries: list[Entry], s_rel: float, kind: str) -> Confounding:
+def _describe(names: list[str], weights: list[float], entries: list[Entry], s_rel: float, kind: str,
+              zero_column: bool = False) -> Confounding:
     params = dict(zip(names, weights))
     combo = None
     if len(names) == 1:
-        sentence = (f"{names[0]} does not influence the measured outputs" if s_rel == 0.0
+        # "does not influence" only for a sensitivity column that is exactly zero; a numerically singular
+        # direction also has s_rel 0, but one of its partners was too small to list, not absent
+        sentence = (f"{names[0]} does not influence the measured outputs" if zero_column
                     else f"{names[0]} is {'not' if kind == 'non-identifiable' else 'hardly'} identifiable "
                          f"from these data (relative singular value {s_rel:.2g})")
     else:
@@ -359,7 +362,7 @@ def analyse(fisher: np.ndarray, ssr: float, n_res: int, entries: Sequence[Entry]
     live = d > 0
     confounded, weak = [], []
     for i in np.where(~live)[0]:
-        confounded.append(_describe([names[i]], [1.0], [entries[i]], 0.0, "non-identifiable"))
+        confounded.append(_describe([names[i]], [1.0], [entries[i]], 0.0, "non-identifiable", zero_column=True))
     idx = np.where(live)[0]
     Fn = Fr[np.ix_(idx, idx)] / np.outer(d[idx], d[idx])
     lam, V = np.linalg.eigh(Fn)
@@ -381,7 +384,11 @@ def analyse(fisher: np.ndarray, ssr: float, n_res: int, entries: Sequence[Entry]
         v = v * np.array([1.0 if entries[i].relative and entries[i].value != 0.0
                           else entries[i].scale / natural_size(entries[i]) for i in idx])
         v = v / np.max(np.abs(v))
-        inv = np.where(np.abs(v) >= INVOLVED)[0]
+        # Involved: a large share either of the direction's output effect (normalised coordinates, where
+        # an initial state with a large trajectory scale may carry a small natural weight) or of its
+        # natural weights. Either alone can drop a partner and misname a pair as a single entry.
+        vn = np.abs(V[:, j]) / np.max(np.abs(V[:, j]))
+        inv = np.where((np.abs(v) >= INVOLVED) | (vn >= INVOLVED))[0]
         # Sign convention: the first involved entry gets a positive weight.
         v = v * np.sign(v[inv[0]])
         conf = _describe([names[idx[i]] for i in inv], [float(v[i]) for i in inv], [entries[idx[i]] for i in inv],
