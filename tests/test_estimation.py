@@ -186,6 +186,31 @@ def test_msd_two_experiments_share_parameters_with_own_initial_states(msd):
     assert res.n_residuals == sum(e.n for e in exps)
 
 
+def test_a_long_record_gets_a_longer_shooting_interval_and_the_same_fit(msd, caplog):
+    """max_nodes caps the node count (the KKT ordering grows faster than linearly with it); the fit is the
+    same optimum with fewer nodes."""
+    import logging
+
+    from trms_id.estimation import EstimationProblem
+    from trms_id.estimation.options import effective_shooting_interval
+
+    exps = _msd_experiments(msd, noise=1e-3)
+    n = sum(e.n for e in exps)
+    capped = EstimationOptions(shooting_interval=5, max_nodes=max(1, n // 40), tol=1e-10)
+    assert effective_shooting_interval(capped, n) == -(-n // capped.max_nodes) > 5
+    assert effective_shooting_interval(EstimationOptions(shooting_interval=5), n) == 5
+    guess = msd.parameters.with_values(MSD_GUESS)
+    with caplog.at_level(logging.INFO, logger="trms_id.estimation.problem"):
+        prob = EstimationProblem(msd, exps, guess, capped)
+    assert prob._interval == effective_shooting_interval(capped, n)
+    assert f"shooting interval {prob._interval} samples (configured 5)" in caplog.text
+    a = estimate(msd, exps, guess, capped)
+    b = estimate(msd, exps, guess, EstimationOptions(shooting_interval=5, tol=1e-10))
+    assert a.success and b.success
+    for name in MSD_TRUTH:
+        assert a.values[name] == pytest.approx(b.values[name], rel=1e-6)
+
+
 # --- agreement between methods -----------------------------------------------------------------------
 def test_multiple_and_single_shooting_agree(msd):
     exps = _msd_experiments(msd, noise=1e-3)

@@ -239,6 +239,7 @@ class DataConfig:
 class EstimationConfig:
     method: str = "multiple_shooting"
     shooting_interval: int = 10
+    max_nodes: int = 20_000
     integrator: Mapping[str, Any] = field(default_factory=lambda: {"method": "rk4", "substeps": 1})
     initial_states: Mapping[str, Any] = field(default_factory=lambda: {"default": "estimate"})
     output_weights: Mapping[str, float] = field(default_factory=dict)
@@ -710,9 +711,9 @@ def _parse_data(v: Any, base: Path) -> DataConfig:
 
 def _parse_estimation(v: Any) -> EstimationConfig:
     e = _mapping(v, "estimation")
-    allowed = ("method", "shooting_interval", "integrator", "initial_states", "output_weights", "noise_sigma",
-               "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes", "uncertainty",
-               "state_bounds", "fallback", "on_stall", "exact_max_gap", "compile")
+    allowed = ("method", "shooting_interval", "max_nodes", "integrator", "initial_states", "output_weights",
+               "noise_sigma", "hessian", "tol", "max_iter", "linear_solver", "multistart", "seed", "init_nodes",
+               "uncertainty", "state_bounds", "fallback", "on_stall", "exact_max_gap", "compile")
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
@@ -745,6 +746,7 @@ def _parse_estimation(v: Any) -> EstimationConfig:
         method=_str(e.get("method", d.method), "estimation.method", ESTIMATION_METHODS),
         shooting_interval=_int(e.get("shooting_interval", d.shooting_interval), "estimation.shooting_interval",
                                minimum=1, maximum=C_INT_MAX),
+        max_nodes=_int(e.get("max_nodes", d.max_nodes), "estimation.max_nodes", minimum=1, maximum=C_INT_MAX),
         integrator=integ,
         initial_states=init,
         output_weights=weights,

@@ -56,6 +56,11 @@ class EstimationOptions:
         and initial states; used for cross-checks and refinement).
     shooting_interval : int
         Samples per shooting interval (multiple shooting).
+    max_nodes : int
+        Multiple shooting: most shooting nodes over all experiments. A longer record gets a longer
+        interval (:func:`effective_shooting_interval`): the sparse KKT factorisation's ordering grows
+        faster than linearly with the node count (10⁶ samples at 10 per interval, 10⁵ nodes, had not
+        finished its first factorisation after 13 min; at 100 per interval the whole fit took 164 s).
     integrator : IntegratorOptions
         Transition over one sample; RK4 with one substep by default.
     hessian : {"gauss-newton", "exact"}
@@ -138,6 +143,7 @@ class EstimationOptions:
 
     method: str = "multiple_shooting"
     shooting_interval: int = 10
+    max_nodes: int = 20_000
     integrator: IntegratorOptions = field(default_factory=IntegratorOptions)
     hessian: str = "gauss-newton"
     exact_fallback: bool = True
@@ -177,7 +183,7 @@ class EstimationOptions:
             fail("curvature", f"unknown choice {self.curvature!r} (choose from {', '.join(CURVATURES)})")
         if self.init_nodes not in INIT_NODES:
             fail("init_nodes", f"unknown node initialisation {self.init_nodes!r} (choose from {', '.join(INIT_NODES)})")
-        for name in ("shooting_interval", "multistart", "threads"):
+        for name in ("shooting_interval", "max_nodes", "multistart", "threads"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 fail(name, f"must be a positive integer, got {v!r}")
@@ -304,3 +310,9 @@ def resolve_state_bounds(model, state_bounds: Mapping[str, Mapping[str, float]],
             raise EstimationError(f"{where}.state_bounds.{state}.{field_name}: the range [{lower[i]:g}, "
                                   f"{upper[i]:g}] is empty (model bounds merged with the config)")
     return lower, upper
+
+
+def effective_shooting_interval(options: EstimationOptions, n_samples: int) -> int:
+    """Samples per shooting interval for ``n_samples`` in all experiments: the configured interval, longer
+    when that would give more than ``options.max_nodes`` nodes."""
+    return max(options.shooting_interval, math.ceil(n_samples / options.max_nodes))

@@ -24,7 +24,7 @@ from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, reco
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
-from .options import EstimationOptions, resolve_state_bounds
+from .options import EstimationOptions, effective_shooting_interval, resolve_state_bounds
 from .progress import IterationInfo, IterationRecorder
 from .result import EstimationResult, ExperimentFit, ParameterEstimate, PhaseRecord, StartRecord
 from .scores import sample_scores
@@ -81,6 +81,11 @@ class EstimationProblem:
             per_experiment = (per_experiment,)
         self.per_experiment = tuple(per_experiment)
         self._validate()
+        self._interval = effective_shooting_interval(self.options, sum(e.n for e in self.experiments))
+        if self.options.method == "multiple_shooting" and self._interval > self.options.shooting_interval:
+            log.info("shooting interval %d samples (configured %d): %d samples would give more than max_nodes = %d "
+                     "nodes", self._interval, self.options.shooting_interval,
+                     sum(e.n for e in self.experiments), self.options.max_nodes)
         self._built = False
         self._rate_cache: dict[tuple[str, int], np.ndarray] = {}
         self._measured_cache: dict[tuple[str, ...], tuple] = {}
@@ -235,7 +240,7 @@ class EstimationProblem:
         key = (exp.name, column)
         if key not in self._rate_cache:
             self._rate_cache[key] = smoothed_rate(exp.y[:, column], exp.dt,
-                                                  max(1, self.options.shooting_interval // 2))
+                                                  max(1, self._interval // 2))
         return self._rate_cache[key]
 
     def _trajectory(self, exp: Experiment, p_full: np.ndarray, x0: np.ndarray) -> np.ndarray:
@@ -312,7 +317,7 @@ class EstimationProblem:
                 sw = np.sqrt([self._weights_by_output[o] for o in exp.outputs])
                 fns[key] = IntervalFunctions(m, steps[key_h], out_idx, sw, free_e, self._typical,
                                              P.values, self._x_scale, opts.compile, opts.compile_cache)
-            grids.append(ExperimentGrid(exp, fns[key], opts.shooting_interval, opts.threads))
+            grids.append(ExperimentGrid(exp, fns[key], self._interval, opts.threads))
         self._grids = grids
         nth = len(self._free)
         self._x0_free_idx = [np.array([m.state_names.index(s) for s in exp.free_states(m)], dtype=np.int64)

@@ -106,7 +106,8 @@ def estimation_options(cfg: FitConfig):
         unc = UncertaintyOptions.from_mapping(e.uncertainty, "estimation.uncertainty")
     except EstimationError as exc:
         raise ConfigError(str(exc)) from None
-    return EstimationOptions(method=e.method, shooting_interval=e.shooting_interval, integrator=integ,
+    return EstimationOptions(method=e.method, shooting_interval=e.shooting_interval, max_nodes=e.max_nodes,
+                             integrator=integ,
                              hessian=e.hessian, output_weights=dict(e.output_weights),
                              noise_sigma=dict(e.noise_sigma), tol=e.tol, max_iter=e.max_iter,
                              linear_solver=e.linear_solver, multistart=e.multistart, seed=e.seed,
