@@ -409,3 +409,36 @@ def test_compare_labels_runs_by_config_name_and_folder(tmp_path):
     assert list(table) == ["x", "y", "z"]
     with pytest.raises(ConfigError, match="--labels: 2 labels for 3 runs"):
         compare_runs(folders, labels=["x", "y"])
+
+
+@pytest.mark.slow
+def test_compare_takes_raw_recordings_with_an_import_spec(tmp_path, capsys):
+    """compare --data on a raw logger file (ms time, degrees, quoted header) gives the MSE of the canonical file."""
+    from trms_id.cli.main import main
+
+    model, _ = _split_record(tmp_path)
+    cfg = parse_config({"name": "arm", "model": "trms.vertical",
+                        "parameters": {p.name: {"vary": False} for p in model.parameters
+                                       if p.name != model.parameters.free()[0].name},
+                        "data": {"train": ["first.csv"]}, "estimation": {"max_iter": 30},
+                        "report": {"plots": False}}, tmp_path / "c.yaml")
+    folder = run_fit(cfg, out=tmp_path / "run").folder
+    second = read_dataset(tmp_path / "second.csv")
+    raw = tmp_path / "logger.txt"
+    rows = ['"time_ms";"pitch_deg";"u"'] + [f"{t * 1000:.6f};{float(np.degrees(a))!r};{float(u)!r}" for t, a, u in
+                                           zip(second.t, second["alpha_v"], second["u_v"])]
+    raw.write_text("\n".join(rows) + "\n")
+    spec = {"delimiter": ";", "time": {"column": "time_ms", "unit": "ms"},
+            "signals": {"alpha_v": {"column": "pitch_deg", "unit": "deg"}, "u_v": {"column": "u", "unit": "V"}}}
+    canonical, _ = compare_runs([folder], [tmp_path / "second.csv"])
+    imported, details = compare_runs([folder], [raw], import_spec=spec)
+    assert imported["arm"]["alpha_v"] == pytest.approx(canonical["arm"]["alpha_v"], rel=1e-6)
+    assert list(details["arm"]) == ["logger"]
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    assert main(["compare", str(folder), "--data", str(raw), "--import-spec", str(tmp_path / "spec.yaml"),
+                 "--out", str(tmp_path / "cmp")]) == 0
+    assert (tmp_path / "cmp" / "comparison.md").is_file()
+    # a raw file without the spec it needs, or a spec for a canonical file: exit 2 naming the field
+    assert main(["compare", str(folder), "--data", str(tmp_path / "second.csv"), "--import-spec",
+                 str(tmp_path / "spec.yaml"), "--out", str(tmp_path / "cmp2")]) == 2
+    assert "--import-spec" in capsys.readouterr().err

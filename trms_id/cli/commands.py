@@ -174,7 +174,15 @@ def cmd_compare(args) -> int:
     from ..reporting.run_folder import create_run_folder, write_json
     from ..reporting.tables import MseTable
 
-    table, details = compare_runs(args.runs, args.data, args.labels)
+    spec = None
+    if getattr(args, "import_spec", None):
+        from ..config import read_yaml
+        from ..errors import ConfigError
+
+        spec = read_yaml(Path(args.import_spec))
+        if not isinstance(spec, dict):
+            raise ConfigError(f"--import-spec: {args.import_spec} must hold a mapping (the keys of 'import:')")
+    table, details = compare_runs(args.runs, args.data, args.labels, import_spec=spec)
     first = load_run(args.runs[0]).model
     labels = {o.name: (o.description or o.name) for o in first.outputs}
     mse = MseTable.from_mapping(table, labels, title="free-run mean square error on the comparison data")

@@ -45,8 +45,11 @@ def _parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="evaluate fitted runs on the same data; writes a Table-4-style comparison")
     c.add_argument("runs", nargs="+", help="run folders written by 'trms-id fit'")
-    c.add_argument("--data", nargs="*", help="dataset files to evaluate on (default: each run's validation "
-                   "and test data, else its training data)")
+    c.add_argument("--data", nargs="*", help="dataset files to evaluate on: canonical datasets or raw recordings "
+                   "(CSV/MAT, imported as 'trms-id import' would; default: each run's validation and test data, "
+                   "else its training data)")
+    c.add_argument("--import-spec", metavar="FILE.yaml", help="import spec for the raw --data files (the keys of "
+                   "a config entry's 'import:'; default: detect everything)")
     c.add_argument("--out", help="folder for comparison.md/.csv/.tex (default: ./runs/compare)")
     c.add_argument("--labels", "--label", nargs="*", help="column labels, one per run (default: each run's "
                    "config name; runs sharing one are told apart by their folder names)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -54,11 +54,13 @@ def load_run(folder: str | Path) -> FittedRun:
 
 
 def compare_runs(folders: Sequence[str | Path], data_files: Sequence[str | Path] | None = None,
-                 labels: Sequence[str] | None = None) -> tuple[dict, dict]:
+                 labels: Sequence[str] | None = None, import_spec: Mapping | None = None) -> tuple[dict, dict]:
     """Free-run MSE of each fitted run on the same data.
 
     Each run is labelled with its config ``name`` (``labels`` overrides); runs whose config names
-    coincide are told apart by their run folder names. Returns ``(table, details)`` where
+    coincide are told apart by their run folder names. ``data_files`` may be canonical datasets or raw
+    recordings; a raw one is imported with ``import_spec`` (a config entry's ``import:`` keys; default:
+    detect everything), exactly as a config entry pointing at it would be. Returns ``(table, details)`` where
     ``table[label][output]`` is the MSE averaged over the evaluation experiments and
     ``details[label][experiment][output]`` the per-experiment metrics.
     """
@@ -76,7 +78,7 @@ def compare_runs(folders: Sequence[str | Path], data_files: Sequence[str | Path]
         opts = estimation_options(run.config)
         per = per_experiment_names(run.parameters, run.config.parameters)
         if data_files:
-            sources = tuple(DataSource(path=Path(f).resolve()) for f in data_files)
+            sources = tuple(_data_source(f, import_spec) for f in data_files)
         else:
             splits = run.config.data
             sources = splits.validation + splits.test or splits.train
@@ -104,6 +106,22 @@ def compare_runs(folders: Sequence[str | Path], data_files: Sequence[str | Path]
                 mse.setdefault(o, []).append(m["mse"])
         table[label] = {o: float(np.mean(v)) for o, v in mse.items()}
     return table, details
+
+
+def _data_source(file: str | Path, import_spec: Mapping | None) -> DataSource:
+    """A comparison file as a config entry: canonical as it is, raw through the importer."""
+    from ..data import is_canonical
+    from ..data.importer import parse_import_spec
+
+    path = Path(file).resolve()
+    if not path.is_file():
+        raise ConfigError(f"--data: {file} does not exist")
+    if is_canonical(path):
+        if import_spec:
+            raise ConfigError(f"--import-spec: {file} is a canonical dataset, which is read as it is")
+        return DataSource(path=path)
+    raw = dict(import_spec or {})
+    return DataSource(path=path, import_spec=parse_import_spec(raw, "--import-spec"), import_raw=raw)
 
 
 class _FittedStates:
