@@ -70,6 +70,10 @@ print(json.dumps({{"seconds": dt, "peak_mb": peak / 1024, "extra_mb": (peak - be
 """
 
 
+TARGET_SECONDS = 1.0       # issue 14: 10⁶ rows read in < 1 s on this machine
+TARGET_MEMORY_RATIO = 1.5  # issue 14: "memory ≈ the arrays" — peak extra memory at most 1.5× the arrays
+
+
 def _child(which: str, path: Path) -> dict:
     """One read in a fresh interpreter; ``extra_mb`` is its peak resident memory above that before the read."""
     code = _CHILD.format(bench=str(HERE), which=which, path=str(path))
@@ -109,17 +113,29 @@ def main(argv=None) -> int:
             best = min(recs, key=lambda r: r["seconds"])
             runs[which] = {"seconds": best["seconds"], "extra_mb": min(r["extra_mb"] for r in recs),
                            "arrays_mb": best["arrays_mb"]}
+    for r in runs.values():
+        r["extra_over_arrays"] = r["extra_mb"] / r["arrays_mb"]
+        r["pass_time"] = r["seconds"] < TARGET_SECONDS
+        r["pass_memory"] = r["extra_over_arrays"] <= TARGET_MEMORY_RATIO
     doc = {"rows": n, "columns": 1 + len(ds.names), "csv_mb": size_mb, "exact_round_trip": exact,
+           "targets": {"seconds": TARGET_SECONDS, "extra_over_arrays": TARGET_MEMORY_RATIO},
            "old_and_new_agree": agree, "write_csv_s": write_s, "write_parquet_s": write_pq_s, "readers": runs,
            "speedup": runs["old"]["seconds"] / runs["new"]["seconds"],
            "command": f"python benchmarks/reading.py --rows {n} --repeats {args.repeats}"}
     lines = [f"# Reading a canonical dataset: {n:,} rows × {doc['columns']} columns ({size_mb:.0f} MB CSV)", "",
              f"Command: `{doc['command']}` (fastest of {args.repeats}; memory = peak RSS during the read "
              "above the peak before it).", "",
-             "| reader | time (s) | extra memory (MB) | arrays (MB) |", "|---|---|---|---|"]
-    for which, label in (("old", "hand-written (before)"), ("new", "pyarrow CSV (now)"), ("parquet", "Parquet")):
+             f"Targets (issue 14): a read of {n:,} rows in < {TARGET_SECONDS:g} s, peak extra memory ≤ "
+             f"{TARGET_MEMORY_RATIO:g}× the arrays it returns (the extra includes the libraries' first-use "
+             "pages and allocator state, not only buffers).", "",
+             "| reader | time (s) | extra memory (MB) | arrays (MB) | extra / arrays | time target | memory target |",
+             "|---|---|---|---|---|---|---|"]
+    for which, label in (("old", "hand-written (before)"), ("new", "pyarrow CSV, streamed (now)"),
+                         ("parquet", "Parquet, by row group (now)")):
         r = runs[which]
-        lines.append(f"| {label} | {r['seconds']:.3f} | {r['extra_mb']:.0f} | {r['arrays_mb']:.0f} |")
+        lines.append(f"| {label} | {r['seconds']:.3f} | {r['extra_mb']:.0f} | {r['arrays_mb']:.0f} | "
+                     f"{r['extra_over_arrays']:.2f} | {'pass' if r['pass_time'] else 'FAIL'} | "
+                     f"{'pass' if r['pass_memory'] else 'FAIL'} |")
     lines += ["", f"CSV speed-up: {doc['speedup']:.1f}×; bit-exact round trip: {exact}; old and new readers give "
                   f"identical arrays: {agree}. Writing: CSV {write_s:.2f} s, Parquet {write_pq_s:.2f} s."]
     text = "\n".join(lines) + "\n"

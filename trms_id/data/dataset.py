@@ -277,7 +277,7 @@ _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NONFINITE = {f"{s}{w}" for s in ("", "+", "-") for w in ("nan", "inf", "infinity")}
 CSV_BLOCK_BYTES = 1 << 18
 """Bytes per block of the streaming CSV parse (peak memory beyond the arrays is a few blocks)."""
-PARQUET_ROW_GROUP = 1 << 16
+PARQUET_ROW_GROUP = 1 << 14
 """Rows per Parquet row group written, and per batch read: a reader holds one row group at a time."""
 
 
