@@ -212,6 +212,7 @@ class DataSource:
     gaps: str = "refuse"
     inputs: Mapping[str, ConstantInput] = field(default_factory=dict)
     continue_from: str | None = None
+    input_hold: str | None = None
 
     @property
     def label(self) -> str:
@@ -586,7 +587,7 @@ def _parse_columns(v: Any, path: str) -> dict[str, ColumnMap]:
 
 
 SOURCE_KEYS = ("file", "measured", "name", "columns", "window", "resample", "x0", "import", "inputs",
-               "continue_from")
+               "continue_from", "input_hold")
 
 
 def _parse_constants(v: Any, path: str) -> dict[str, ConstantInput]:
@@ -676,6 +677,7 @@ def _parse_source(v: Any, path: str, base: Path, import_defaults: Mapping | None
         gaps=gaps,
         inputs=_parse_constants(s.get("inputs"), f"{path}.inputs"),
         continue_from=cont,
+        input_hold=_str(s["input_hold"], f"{path}.input_hold", ("zoh", "foh")) if "input_hold" in s else None,
     )
 
 
@@ -717,11 +719,13 @@ def _parse_estimation(v: Any) -> EstimationConfig:
     _keys(e, allowed, "estimation")
     d = EstimationConfig()
     integ = dict(_mapping(e.get("integrator", d.integrator), "estimation.integrator"))
-    _keys(integ, ("method", "substeps", "rtol", "atol", "degree"), "estimation.integrator")
+    _keys(integ, ("method", "substeps", "rtol", "atol", "degree", "hold"), "estimation.integrator")
     if "method" in integ:
         _str(integ["method"], "estimation.integrator.method", ("rk4", "cvodes", "idas", "collocation"))
     if "substeps" in integ:
         _int(integ["substeps"], "estimation.integrator.substeps", minimum=1)
+    if "hold" in integ:
+        _str(integ["hold"], "estimation.integrator.hold", ("zoh", "foh"))
     init = dict(_mapping(e.get("initial_states", d.initial_states), "estimation.initial_states"))
     for k, mode in init.items():
         if isinstance(mode, (int, float)) and not isinstance(mode, bool):
@@ -868,7 +872,7 @@ def parse_simulation_config(raw: Any, path: Path | None = None) -> SimulationCon
     base = path.parent if path is not None else Path.cwd()
     params = {k: _number(v, f"parameters.{k}") for k, v in _mapping(raw.get("parameters"), "parameters").items()}
     integ = dict(_mapping(raw.get("integrator"), "integrator"))
-    _keys(integ, ("method", "substeps", "rtol", "atol", "degree"), "integrator")
+    _keys(integ, ("method", "substeps", "rtol", "atol", "degree", "hold"), "integrator")
     return SimulationConfig(
         path=path,
         # the dataset's file stem: the same rule as a fit's name

@@ -4,23 +4,28 @@ Every method yields the same CasADi function
 
     step(x0[nx], z0[nz], u[nu], p[np]) -> (xf[nx], zf[nz])
 
-over one interval of length ``h`` with the input held constant (zero-order hold). Simulation maps
+over one interval of length ``h`` with the input held constant (zero-order hold), or, with
+``hold="foh"``, ``step(x0, z0, [u_k; u_k+1], p)``: the input interpolated linearly between the two samples
+(first-order hold; data whose inputs vary within a sample, e.g. a logger that interpolates, are biased
+under a zero-order hold). :func:`step_inputs` gives the per-step input columns for either. Simulation maps
 it along a time grid; the estimator maps it over shooting intervals. Building it once per
-(model, method, h, substeps) and reusing it is what keeps graphs small.
+(model, method, h, substeps, hold) and reusing it is what keeps graphs small.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Mapping
 
 import casadi as ca
+import numpy as np
 
 from .errors import ModelError
 from .models.base import Model
 
 METHODS = ("rk4", "cvodes", "idas", "collocation")
+HOLDS = ("zoh", "foh")
 MAX_SUBSTEPS = 1000  # steps per sample; beyond this the graph alone exhausts memory
 
 
@@ -40,6 +45,10 @@ class IntegratorOptions:
         SUNDIALS tolerances.
     degree : int
         Collocation polynomial degree (Radau points).
+    hold : {"zoh", "foh"}
+        Inputs between samples: held (zero-order hold, default) or interpolated linearly to the next
+        sample (first-order hold; RK4 only). A per-experiment choice (``Experiment.input_hold``,
+        :func:`with_hold`).
     """
 
     method: str = "rk4"
@@ -47,6 +56,7 @@ class IntegratorOptions:
     rtol: float = 1e-8
     atol: float = 1e-10
     degree: int = 3
+    hold: str = "zoh"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -59,11 +69,15 @@ class IntegratorOptions:
                 raise ModelError(f"integrator.{name}: must be a number in (0, 1), got {v!r}")
         if isinstance(self.degree, bool) or not isinstance(self.degree, int) or not 1 <= self.degree <= 9:
             raise ModelError(f"integrator.degree: must be an integer from 1 to 9, got {self.degree!r}")
+        if self.hold not in HOLDS:
+            raise ModelError(f"integrator.hold: {self.hold!r} unknown (choose from {', '.join(HOLDS)})")
+        if self.hold == "foh" and self.method != "rk4":
+            raise ModelError(f"integrator.hold: a first-order hold needs the rk4 method, not {self.method!r}")
 
     @classmethod
     def from_mapping(cls, spec: Mapping | None, where: str = "integrator") -> "IntegratorOptions":
         spec = dict(spec or {})
-        allowed = {"method", "substeps", "rtol", "atol", "degree"}
+        allowed = {"method", "substeps", "rtol", "atol", "degree", "hold"}
         unknown = [k for k in spec if k not in allowed]
         if unknown:
             raise ModelError(f"{where}.{unknown[0]}: unknown integrator option (allowed: {', '.join(sorted(allowed))})")
@@ -84,7 +98,7 @@ def transition(model: Model, h: float, opts: IntegratorOptions | None = None) ->
     if not h > 0:
         raise ModelError(f"interval length must be positive, got {h!r}")
     if opts.method == "rk4":
-        return model._function(("transition", float(h), opts), lambda: _rk4(model, h, opts.substeps))
+        return model._function(("transition", float(h), opts), lambda: _rk4(model, h, opts.substeps, opts.hold))
     return model._function(("transition", float(h), opts), lambda: _sundials_or_collocation(model, h, opts))
 
 
@@ -99,30 +113,62 @@ def _algebraic_solver(model: Model) -> ca.Function:
     return ca.Function("zsolve", [xs, us, ps], [root(model.z0, ca.vertcat(xs, us, ps))])
 
 
-def _rk4(model: Model, h: float, substeps: int) -> ca.Function:
+def _rk4(model: Model, h: float, substeps: int, hold: str = "zoh") -> ca.Function:
     zsolve = _algebraic_solver(model)
     f = model.f_ode
     use_sx = model.explicit_algebraics() is not None
     sym = ca.SX.sym if use_sx else ca.MX.sym
     x0 = sym("x0", model.nx)
     z0 = sym("z0", model.nz)
-    u = sym("u", model.nu)
+    nu = model.nu
+    u = sym("u", 2 * nu if hold == "foh" else nu)
     p = sym("p", model.np)
     dt = h / substeps
+    if hold == "foh":
+        ua, ub = u[:nu], u[nu:]
 
-    def rhs(x):
-        return f(x, zsolve(x, u, p), u, p)
+        def u_at(tau):  # the input at tau ∈ [0, h] into the sample interval
+            return ua + (tau / h) * (ub - ua)
+        u_end = ub
+    else:
+        def u_at(tau):
+            return u
+        u_end = u
+
+    def rhs(x, tau):
+        uj = u_at(tau)
+        return f(x, zsolve(x, uj, p), uj, p)
 
     x = x0
-    for _ in range(substeps):
-        k1 = rhs(x)
-        k2 = rhs(x + dt / 2 * k1)
-        k3 = rhs(x + dt / 2 * k2)
-        k4 = rhs(x + dt * k3)
+    for j in range(substeps):
+        t0 = j * dt
+        k1 = rhs(x, t0)
+        k2 = rhs(x + dt / 2 * k1, t0 + dt / 2)
+        k3 = rhs(x + dt / 2 * k2, t0 + dt / 2)
+        k4 = rhs(x + dt * k3, t0 + dt)
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    zf = zsolve(x, u, p)
+    zf = zsolve(x, u_end, p)
     # z0 is accepted for a uniform signature; explicit methods do not need a guess.
     return ca.Function("step", [x0, z0, u, p], [x, zf], ["x0", "z0", "u", "p"], ["xf", "zf"])
+
+
+def with_hold(opts: IntegratorOptions | None, hold: str | None) -> IntegratorOptions:
+    """``opts`` with the input hold ``hold`` (None: as it is): an experiment's own choice over the fit's."""
+    opts = opts or IntegratorOptions()
+    if hold is None or hold == opts.hold:
+        return opts
+    try:
+        return replace(opts, hold=hold)
+    except ModelError as exc:
+        raise ModelError(f"input_hold {hold!r}: {exc}") from None
+
+
+def step_inputs(U: np.ndarray, hold: str) -> np.ndarray:
+    """(N−1, nu·k) input rows of the N−1 steps between N samples: ``u_k`` (zoh) or ``[u_k, u_k+1]`` (foh)."""
+    U = np.asarray(U, dtype=float)
+    if U.ndim == 1:
+        U = U[:, None]
+    return np.hstack([U[:-1], U[1:]]) if hold == "foh" else U[:-1]
 
 
 def _sundials_or_collocation(model: Model, h: float, opts: IntegratorOptions) -> ca.Function:
@@ -157,3 +203,12 @@ def _sundials_or_collocation(model: Model, h: float, opts: IntegratorOptions) ->
     else:
         zf = res["zf"] if model.is_dae else ca.MX(0, 1)
     return ca.Function("step", [x0, z0, u, p], [res["xf"], zf], ["x0", "z0", "u", "p"], ["xf", "zf"])
+
+
+def sample_step_inputs(U: np.ndarray, hold: str) -> np.ndarray:
+    """(N, nu·k) rows of :func:`step_inputs` for every sample, the last one repeating its own input (a step
+    beyond the record that shooting intervals compute and never use)."""
+    U = np.asarray(U, dtype=float)
+    if U.ndim == 1:
+        U = U[:, None]
+    return np.hstack([U, np.vstack([U[1:], U[-1:]])]) if hold == "foh" else U

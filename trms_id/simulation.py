@@ -1,4 +1,4 @@
-"""Simulate a model on a uniform time grid with zero-order-hold inputs."""
+"""Simulate a model on a uniform time grid; inputs held (zero-order) or interpolated (first-order hold)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import ModelError
-from .integrators import IntegratorOptions, transition
+from .integrators import IntegratorOptions, step_inputs, transition
 from .models.base import Model
 from .params import ParameterSet
 
@@ -100,7 +100,7 @@ def simulate(
     t : (N,) array
         Uniform, increasing sample times.
     u : (N, nu) array or mapping name → array/constant
-        Inputs; ``u[k]`` is held over ``[t[k], t[k+1])``.
+        Inputs; ``u[k]`` is held over ``[t[k], t[k+1])`` (``integrator.hold`` "foh": interpolated to ``u[k+1]``).
     p : mapping or (np,) array, optional
         Parameter values (defaults from the model).
     x0 : mapping or (nx,) array, optional
@@ -155,12 +155,13 @@ def _uniform_grid(t) -> tuple[np.ndarray, float]:
 def _states(model: Model, h: float, U: np.ndarray, P: np.ndarray, X0: np.ndarray,
             integrator: IntegratorOptions | None):
     """States at every sample, the integrator's z after each step, the z(x, u, p) function and z guess."""
+    integrator = integrator or IntegratorOptions()
     step = transition(model, h, integrator)
     zsolve = model.explicit_algebraics()
     zfun = (model._function("z_of_xup", lambda: ca.Function("z", [model.x, model.u, model.p], [zsolve]))
             if model.is_dae and zsolve is not None else None)
     z_guess = np.asarray(zfun(X0, U[0], P)).ravel() if zfun is not None else model.z0
-    Xf, Zf = _accumulate(model, step, X0, z_guess, U[:-1], P)
+    Xf, Zf = _accumulate(model, step, X0, z_guess, step_inputs(U, integrator.hold), P)
     return np.vstack([X0[None, :], Xf]), Zf, zfun, z_guess
 
 
@@ -204,9 +205,9 @@ _BLOCK = 8
 
 
 def _steps_function(model: Model, step: ca.Function, b: int) -> ca.Function:
-    """``(x, z, U (nu×b), p) -> (x_b, z_b, X (nx×b), Z (nz×b))``: ``b`` inlined steps of the SX ``step``."""
+    """``(x, z, U (nu_step×b), p) -> (x_b, z_b, X (nx×b), Z (nz×b))``: ``b`` inlined steps of the SX ``step``."""
     x, z = ca.SX.sym("x", model.nx), ca.SX.sym("z", model.nz)
-    U, p = ca.SX.sym("U", model.nu, b), ca.SX.sym("p", model.np)
+    U, p = ca.SX.sym("U", step.size1_in(2), b), ca.SX.sym("p", model.np)
     xs, zs = [], []
     xk, zk = x, z
     for j in range(b):

@@ -260,7 +260,9 @@ def extract_force(model: Model, params: np.ndarray, experiments: Sequence[Experi
     # that the NLP sees O(1) numbers whatever the units (rad/s² on the TRMS, 1e8 rad/s² on a MEMS gyro).
     from ..simulation import simulate
 
-    sims = [simulate(model, e.t, e.u, params, x0, integrator).x for e, x0 in zip(experiments, x0s)]
+    # the nominal trajectory with each record's input hold; the force solve below holds inputs over a sample
+    # (a first-order-hold record's difference is then part of the extracted force)
+    sims = [simulate(model, e.t, e.u, params, x0, e.integrator(integrator)).x for e, x0 in zip(experiments, x0s)]
     allx = np.vstack(sims)
     if not np.all(np.isfinite(allx)):
         raise ForceError("residual force: the nominal simulation of the training data is not finite")

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..estimation import Experiment
-from ..integrators import IntegratorOptions, transition
+from ..integrators import IntegratorOptions, step_inputs, transition
 from ..models.base import Model
 from .accumulate import accumulate
 
@@ -53,11 +53,11 @@ def _sens_functions(model: Model, theta_idx: Sequence[int], h: float, integ: Int
     ns = nx0 + nth
     try:
         x = ca.SX.sym("x", model.nx)
-        u = ca.SX.sym("u", model.nu)
+        u = ca.SX.sym("u", step.size1_in(2))  # the step's input: u_k, or [u_k; u_k+1] under a first-order hold
         p = ca.SX.sym("p", model.np)
         xf = step(x, ca.DM.zeros(model.nz), u, p)[0]
     except (RuntimeError, NotImplementedError):  # an MX-only step (rootfinder): use MX graphs
-        x, u, p = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu), ca.MX.sym("p", model.np)
+        x, u, p = ca.MX.sym("x", model.nx), ca.MX.sym("u", step.size1_in(2)), ca.MX.sym("p", model.np)
         xf = step(x, ca.DM.zeros(model.nz), u, p)[0]
     S = (ca.SX if isinstance(x, ca.SX) else ca.MX).sym("S", model.nx, ns)
     A = ca.jacobian(xf, x)
@@ -98,12 +98,13 @@ def output_sensitivities(model: Model, params: np.ndarray, theta: Sequence[str],
     total_x0 = sum(n_x0)
     off = 0
     for e, x0, free in zip(experiments, x0s, x0_free):
-        G, Yf = _sens_functions(model, idx, e.dt, integrator)
+        integ = e.integrator(integrator)
+        G, Yf = _sens_functions(model, idx, e.dt, integ)
         n = e.n
         X0 = np.array([x0.get(s.name, e.x0.get(s.name, s.initial)) for s in model.states], dtype=float)
         S0 = np.hstack([np.eye(model.nx), np.zeros((model.nx, len(idx)))])
         U = np.asarray(e.u, dtype=float).reshape(n, model.nu)
-        Xf, Sf = accumulate(G, n - 1, [X0, S0], [U[:-1].T, np.asarray(params, dtype=float)])
+        Xf, Sf = accumulate(G, n - 1, [X0, S0], [step_inputs(U, integ.hold).T, np.asarray(params, dtype=float)])
         X = np.vstack([X0[None, :], np.asarray(Xf).T])
         Sf = np.asarray(Sf).reshape(model.nx, n - 1, S0.shape[1])  # (nx, n-1, ns)
         Sall = np.concatenate([S0[:, None, :], Sf], axis=1)  # (nx, n, ns)
@@ -141,12 +142,13 @@ def candidate_columns(model: Model, params: np.ndarray, candidate: Sequence[str]
     idx = [model.parameters.index(n) for n in candidate]
     blocks = []
     for e, x0 in zip(experiments, x0s):
-        G, Yf = _sens_functions(model, idx, e.dt, integrator, with_x0=False)
+        integ = e.integrator(integrator)
+        G, Yf = _sens_functions(model, idx, e.dt, integ, with_x0=False)
         n = e.n
         X0 = np.array([x0.get(s.name, e.x0.get(s.name, s.initial)) for s in model.states], dtype=float)
         S0 = np.zeros((model.nx, len(idx)))
         U = np.asarray(e.u, dtype=float).reshape(n, model.nu)
-        Xf, Sf = accumulate(G, n - 1, [X0, S0], [U[:-1].T, np.asarray(params, dtype=float)])
+        Xf, Sf = accumulate(G, n - 1, [X0, S0], [step_inputs(U, integ.hold).T, np.asarray(params, dtype=float)])
         X = np.vstack([X0[None, :], np.asarray(Xf).T])
         Sall = np.concatenate([S0[:, None, :], np.asarray(Sf).reshape(model.nx, n - 1, len(idx))], axis=1)
         _, Hx, Hp = Yf.map(n)(X.T, U.T, ca.DM(params))

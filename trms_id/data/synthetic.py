@@ -53,7 +53,8 @@ def make_synthetic(
     duration : float, optional
         Record length in s (default: the experiment's; required for input specs).
     dt : float
-        Simulation sample time in s; inputs are held constant over each ``dt`` (zero-order hold).
+        Simulation sample time in s; inputs are held constant over each ``dt`` (zero-order hold), or
+        interpolated between samples with ``integrator.hold = "foh"``.
     decimate : int
         Keep every ``decimate``-th sample (stored sample time ``decimate·dt``). With ``decimate > 1``
         the stored inputs are samples of a faster held signal, as on a rig that logs slower than it
@@ -113,7 +114,8 @@ def make_synthetic(
         "true_parameters": model.parameters.with_values(p).value_dict(),
         "x0": dict(zip(model.state_names, x_init.tolist())),
         "inputs": inputs_meta,
-        "integrator": dataclasses.asdict(integ),
+        # the hold only when it is not the default, so that records made before it existed keep their bytes
+        "integrator": {k: v for k, v in dataclasses.asdict(integ).items() if k != "hold" or v != "zoh"},
         "simulation_dt": float(dt),
         "decimate": decimate,
         "seed": int(seed),

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..data import Dataset
 from ..errors import DataError, EstimationError
+from ..integrators import IntegratorOptions, with_hold
 from ..models.base import Model
 
 
@@ -23,7 +24,7 @@ def _float_array(name: str, where: str, value) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)  # arrays: compare by identity, not elementwise
 class Experiment:
-    """A run of the device: uniform time grid, zero-order-hold inputs and measured outputs.
+    """A run of the device: uniform time grid, inputs (held or interpolated between samples) and measured outputs.
 
     Parameters
     ----------
@@ -43,6 +44,9 @@ class Experiment:
         named here start at the model's default ``Signal.initial``.
     x0_free : "all", "none" or tuple of state names
         Which initial-state entries the estimator frees.
+    input_hold : {"zoh", "foh"} or None
+        How the inputs go between samples in every simulation of this record: held (zero-order) or
+        interpolated linearly (first-order hold). None: the integrator options' choice (zoh by default).
     """
 
     name: str
@@ -52,6 +56,7 @@ class Experiment:
     outputs: tuple[str, ...]
     x0: Mapping[str, float] = field(default_factory=dict)
     x0_free: tuple[str, ...] | str = "all"
+    input_hold: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -122,6 +127,8 @@ class Experiment:
                 raise EstimationError(f"{where}: field x0_free must be 'all', 'none' or state names") from None
             if not all(isinstance(s, str) for s in free):
                 raise EstimationError(f"{where}: field x0_free must contain state names, got {free!r}")
+        if self.input_hold not in (None, "zoh", "foh"):
+            raise EstimationError(f"{where}: field input_hold must be 'zoh' or 'foh', got {self.input_hold!r}")
         for attr, val in (("t", t), ("u", u), ("y", y), ("outputs", outputs), ("x0", x0), ("x0_free", free)):
             object.__setattr__(self, attr, val)
         for arr in (t, u, y):
@@ -136,6 +143,10 @@ class Experiment:
     def dt(self) -> float:
         """Sample time in s (mean spacing, as :func:`trms_id.simulation.simulate` uses it)."""
         return float(np.mean(np.diff(self.t)))
+
+    def integrator(self, opts: IntegratorOptions | None) -> IntegratorOptions:
+        """The integrator options every simulation of this record uses: ``opts`` with its input hold."""
+        return with_hold(opts, self.input_hold)
 
     def free_states(self, model: Model) -> tuple[str, ...]:
         """State names whose initial value is estimated, in model order."""

@@ -40,7 +40,7 @@ def free_run(model: Model, experiment: Experiment, params: ParameterSet | Mappin
         x0 = {**experiment.x0, **x0}
     elif x0 is None:
         x0 = experiment.x0
-    sim = simulate(model, experiment.t, experiment.u, params, x0, integrator)
+    sim = simulate(model, experiment.t, experiment.u, params, x0, experiment.integrator(integrator))
     if model.is_dae and model.explicit_algebraics() is None:
         # simulate() reports the integrator's end-of-step z; re-solve at each sample with its own input.
         g = ca.Function("g", [model.z, ca.vertcat(model.x, model.u, model.p)], [model.alg])

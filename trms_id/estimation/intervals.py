@@ -88,6 +88,9 @@ class IntervalFunctions:
         self.p_values = np.asarray(p_values, dtype=float)
         self.x_scale = np.asarray(x_scale, dtype=float)
         self.nx = model.nx
+        # the step's input: u_k, or [u_k; u_k+1] under a first-order hold (trms_id.integrators)
+        self.nu_step = step.size1_in(2)
+        self.hold = "foh" if model.nu and self.nu_step == 2 * model.nu else "zoh"
         self.nth = len(self.free_index)
         self.nv = self.nx + self.nth
         self.ny = len(self.output_index)
@@ -143,7 +146,7 @@ class IntervalFunctions:
         m = self.model
         xs = S.sym("xs", self.nx)
         th = S.sym("th", self.nth)
-        U = S.sym("U", m.nu, length)
+        U = S.sym("U", self.nu_step, length)
         Y = S.sym("Y", self.ny, length)
         c = S.sym("c", self.nc)
         p = self._parameters(th, c)
@@ -152,7 +155,8 @@ class IntervalFunctions:
         zprev = ca.DM(m.z0) if m.is_dae else ca.DM(0, 1)
         res = []
         for j in range(length):
-            u = U[:, j]
+            u_step = U[:, j]
+            u = u_step[:m.nu]  # the sample's own input (outputs, algebraics)
             if self._zsolve is None:
                 zj = S(0, 1)
             elif self._zsolve.n_in() == 3:
@@ -164,7 +168,7 @@ class IntervalFunctions:
             # The step's z guess is the previous sample's z, not zj: IDAS's consistent-initial-
             # condition search (IDACalcIC) can fail with a line-search error when handed an
             # already consistent guess. Explicit methods ignore the guess.
-            x, _ = self.step(x, zprev, u, p)
+            x, _ = self.step(x, zprev, u_step, p)
             zprev = zj
         e = ca.vertcat(*res)
         return xs, th, U, Y, c, x / scale, e
@@ -242,7 +246,8 @@ class IntervalFunctions:
             x = S_.sym("x", self.nx)
             S = S_.sym("S", self.nx, self.nv)
             th = S_.sym("th", self.nth)
-            u = S_.sym("u", m.nu)
+            u_step = S_.sym("u", self.nu_step)
+            u = u_step[:m.nu]
             yref = S_.sym("y", self.ny)
             c = S_.sym("c", self.nc)
             p = self._parameters(th, c)
@@ -251,13 +256,13 @@ class IntervalFunctions:
             # algebraics are explicit functions of (x, u, p).
             z = self._zsolve(x, u, p) if self._zsolve is not None else S_(0, 1)
             zguess = ca.DM(m.z0) if m.is_dae else ca.DM(0, 1)
-            x_next, _ = self.step(x, zguess, u, p)
+            x_next, _ = self.step(x, zguess, u_step, p)
             e = sw * (m.f_out(x, z, u, p)[self.output_index] - yref)
             local = ca.vertcat(x, th)
             lift = ca.vertcat(S, ca.horzcat(S_(self.nth, self.nx), S_.eye(self.nth)))  # dv_local/dv
             S_next = ca.mtimes(ca.jacobian(x_next, local), lift)
             je = ca.mtimes(ca.jacobian(e, local), lift)
-            self._sample_sens = ca.Function("sample_sens", [x, S, th, u, yref, c], [x_next, S_next, e, je])
+            self._sample_sens = ca.Function("sample_sens", [x, S, th, u_step, yref, c], [x_next, S_next, e, je])
         return self._sample_sens
 
     def _chained_sensitivities(self, length: int):
@@ -266,7 +271,7 @@ class IntervalFunctions:
         S_ = ca.SX
         xs = S_.sym("xs", self.nx)
         th = S_.sym("th", self.nth)
-        U = S_.sym("U", self.model.nu, length)
+        U = S_.sym("U", self.nu_step, length)
         Y = S_.sym("Y", self.ny, length)
         c = S_.sym("c", self.nc)
         scale = self._split_constants(c)[0]

@@ -247,7 +247,7 @@ class EstimationProblem:
         """(N, nx) state guess: data where states are measured, else a simulation from the guess."""
         m = self.model
         try:
-            X = simulate_states(m, exp.t, exp.u, p_full, x0, self.options.integrator)
+            X = simulate_states(m, exp.t, exp.u, p_full, x0, exp.integrator(self.options.integrator))
         except (ModelError, RuntimeError) as exc:
             log.info("initial simulation of %s failed (%s); nodes start at x0", exp.name, exc)
             X = np.tile(x0, (exp.n, 1))
@@ -300,14 +300,15 @@ class EstimationProblem:
         # build() is graph construction: symbolic functions, NLP sparsity and the solver.
         t_graph = time.perf_counter()
         self.wall_time_init = t_graph - t0
-        steps: dict[float, ca.Function] = {}
+        steps: dict[tuple[float, str], ca.Function] = {}
         fns: dict[tuple, IntervalFunctions] = {}
         grids = []
         for e, exp in enumerate(self.experiments):
             h = exp.dt
-            key_h = round(h, 15)
+            integ = exp.integrator(opts.integrator)
+            key_h = (round(h, 15), integ.hold)
             if key_h not in steps:
-                steps[key_h] = transition(m, h, opts.integrator)
+                steps[key_h] = transition(m, h, integ)
             # Per-experiment parameters: the variables of other experiments do not enter (-1), so
             # each experiment needs its own interval functions.
             free_e = self._theta_index(e)

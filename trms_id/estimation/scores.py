@@ -16,6 +16,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..integrators import sample_step_inputs
 from .shooting import SingleShootingNLP
 
 #: Samples per evaluation of the score sweep (see :func:`sample_scores`).
@@ -29,7 +30,7 @@ def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
     sym = fns.sym
     nx, nth = fns.nx, fns.nth
     nw = nth + n_free_x0
-    nu = fns.model.nu
+    nu = fns.nu_step  # the step's input size (2·nu under a first-order hold)
     acc = sym.sym("acc", nx + nx * nw)
     th = sym.sym("th", nth)
     u = sym.sym("u", nu, 1)
@@ -82,7 +83,8 @@ def sample_scores(nlp: SingleShootingNLP, w: np.ndarray) -> list[np.ndarray]:
             cache[key_run] = step.mapaccum("score_sweep", CHUNK)
         run = cache[key_run]
         n_pad = -N % CHUNK
-        U = np.ascontiguousarray(g.exp.u.T) if g.exp.u.shape[1] else np.zeros((0, N))
+        Us = sample_step_inputs(g.exp.u, fns.hold)  # the step's inputs (u_k, or [u_k; u_k+1] under foh)
+        U = np.ascontiguousarray(Us.T) if Us.shape[1] else np.zeros((0, N))
         U = np.pad(U, ((0, 0), (0, n_pad)))
         Y = np.pad(np.ascontiguousarray(g.exp.y.T), ((0, 0), (0, n_pad)))
         TH = ca.repmat(ca.DM(th), 1, CHUNK)

@@ -23,6 +23,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..integrators import sample_step_inputs
 from ._buffers import BufferCallback, BufferedFunction, ccs_positions
 from .experiment import Experiment
 from .intervals import IntervalFunctions, triu_pairs
@@ -52,7 +53,10 @@ class ExperimentGrid:
         self.nx, self.nth, self.nv, self.ny = fns.nx, fns.nth, fns.nv, fns.ny
         self.n_res = n * fns.ny
         self.node_samples = np.arange(self.K) * m
-        self._U = ca.DM(np.ascontiguousarray(exp.u.T)) if exp.u.shape[1] else ca.DM(0, n)
+        # per-sample inputs of the step that leaves each sample: u_k, or [u_k; u_k+1] under a first-order hold
+        # (the last sample has no successor; its step is never used)
+        U = sample_step_inputs(exp.u, fns.hold)
+        self._U = ca.DM(np.ascontiguousarray(U.T)) if U.shape[1] else ca.DM(0, n)
         self._Y = ca.DM(np.ascontiguousarray(exp.y.T))
         self._C = ca.DM(fns.constants)  # the interval functions' runtime constants (broadcast over intervals)
         # One MX constant node per array, shared by every function built on this grid: each ``ca.MX(DM)``

@@ -323,6 +323,10 @@ def _join(chain: list, conts: list[Continuation]):
         if abs(float(np.median(np.diff(exp.t))) - h) > 1e-6 * h:
             raise ConfigError(f"continue_from: {exp.name} has sample time {np.median(np.diff(exp.t)):.6g} s, "
                               f"{chain[0].name} {h:.6g} s; training records joined by continue_from need one")
+        if exp.input_hold != first.input_hold:
+            raise ConfigError(f"continue_from: {exp.name} has input_hold {exp.input_hold or 'default'}, "
+                              f"{first.name} {first.input_hold or 'default'}; training records joined by "
+                              "continue_from need one")
         end = t[-1][-1]
         if c.step:
             t.append(end + h * np.arange(1, exp.t.size + 1))
@@ -336,7 +340,7 @@ def _join(chain: list, conts: list[Continuation]):
             y.append(exp.y[1:])
         ends.append(ends[-1] + t[-1].size)
     joined = Experiment(name="+".join(e.name for e in chain), t=np.concatenate(t), u=np.vstack(u), y=np.vstack(y),
-                        outputs=first.outputs, x0=first.x0, x0_free=first.x0_free)
+                        outputs=first.outputs, x0=first.x0, x0_free=first.x0_free, input_hold=first.input_hold)
     return joined, ends
 
 
@@ -380,7 +384,7 @@ def load_data(cfg: FitConfig, model: Model) -> LoadedData:
                 if src.continue_from is not None:
                     free = ()  # carried from the predecessor, not estimated
                 exp = Experiment(name=ds.name, t=ds.t, u=ds.columns(model.input_names), y=ds.columns(outputs),
-                                 outputs=outputs, x0=x0, x0_free=free)
+                                 outputs=outputs, x0=x0, x0_free=free, input_hold=src.input_hold)
                 if exp.name in loaded.sources and loaded.sources[exp.name].startswith(f"data.{split}["):
                     raise ConfigError(f"{where}: experiment name {exp.name!r} is already used by "
                                       f"{loaded.sources[exp.name]}; give one of them its own name "
