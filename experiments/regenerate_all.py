@@ -121,7 +121,7 @@ RESULTS: tuple[Result, ...] = (
                    rtol=1e-6)),
     Result("uncertainty_compare", ("experiments/results/uncertainty_compare.json",
                                    "experiments/results/uncertainty_compare.md"),
-           (("experiments/uncertainty_compare.py",),), "≈ 1 h", None, needs_data=True),
+           (("experiments/uncertainty_compare.py", "--resamples", "10"),), "≈ 40 min", None, needs_data=True),
     Result("performance", ("benchmarks/results.json", "benchmarks/results.md"), (("benchmarks/run.py",),),
            "tens of minutes", None, tests=("tests/test_benchmarks.py",),
            note="timings: regenerated, never compared"),
