@@ -131,7 +131,7 @@ def main(argv=None) -> int:
              "| reader | time (s) | extra memory (MB) | arrays (MB) | extra / arrays | time target | memory target |",
              "|---|---|---|---|---|---|---|"]
     for which, label in (("old", "hand-written (before)"), ("new", "pyarrow CSV, streamed (now)"),
-                         ("parquet", "Parquet, by row group (now)")):
+                         ("parquet", "Parquet, by column and row group (now)")):
         r = runs[which]
         lines.append(f"| {label} | {r['seconds']:.3f} | {r['extra_mb']:.0f} | {r['arrays_mb']:.0f} | "
                      f"{r['extra_over_arrays']:.2f} | {'pass' if r['pass_time'] else 'FAIL'} | "

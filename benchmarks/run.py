@@ -558,6 +558,13 @@ def to_markdown(results: dict) -> str:
              f"Run {meta['date']} on {meta['machine']} ({meta['cpu_count']} CPUs), Python {meta['python']}, "
              f"CasADi {meta['casadi']}, SciPy {meta['scipy']}, commit {meta['commit']}. "
              "Timings are wall-clock on a shared machine and noisy; ratios compare runs of the same invocation.", ""]
+    if meta.get("command"):
+        lines += [f"Command: `python {meta['command']}`.", ""]
+    ran = {m for c in results.get("cases", []) for m in c.get("methods", {})}
+    if "scipy" not in ran:
+        lines += ["The SciPy baseline was not run in this invocation (its rows read —): it is compared run to "
+                  "convergence, from the same far starts, at equal accuracy, in `hard.md` "
+                  "(`benchmarks/hard.py`).", ""]
     lines += ["## Targets (issue 7)", "", "| target | required | measured | pass |", "|---|---|---|---|"]
     for t in results["targets"]:
         meas = t["measured"]

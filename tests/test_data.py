@@ -193,6 +193,23 @@ def test_strict_block_scan_sees_across_block_edges(reads, flagged):
     assert got == data and stream.flagged is flagged
 
 
+def test_a_null_in_a_later_parquet_row_group_names_its_column_and_row(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from trms_id.data.dataset import PARQUET_ROW_GROUP
+
+    ds = _dataset(n=2 * PARQUET_ROW_GROUP + 5, seed=6)
+    path = write_dataset(ds, tmp_path, format="parquet")
+    k = PARQUET_ROW_GROUP + 3
+    table = pq.read_table(path)
+    col = [None if i == k else v for i, v in enumerate(ds["alpha_v"].tolist())]
+    table = table.set_column(table.column_names.index("alpha_v"), "alpha_v", pa.array(col, pa.float64()))
+    pq.write_table(table, path, row_group_size=PARQUET_ROW_GROUP)
+    with pytest.raises(DataError, match=rf"column 'alpha_v', row {k + 1}: value is missing \(null\)"):
+        read_dataset(path)
+
+
 def test_parquet_streams_row_groups_and_reads_exactly(tmp_path):
     import pyarrow.parquet as pq
 

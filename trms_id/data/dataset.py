@@ -598,7 +598,8 @@ def _read_parquet(path: Path, rows: int) -> tuple[list[str], list[np.ndarray]]:
     """Header and float64 columns of a canonical Parquet file (``t`` first), read in row batches.
 
     ``ParquetFile`` rather than ``pq.read_table``: the latter goes through ``pyarrow.dataset``, whose import
-    pulls in pandas (half a second). Batches are copied into arrays allocated once, as for CSV.
+    pulls in pandas (half a second). Batches are copied into arrays allocated once, as for CSV, one
+    column at a time.
     """
     pa, pq = _pyarrow("read Parquet")
     try:
@@ -617,16 +618,16 @@ def _read_parquet(path: Path, rows: int) -> tuple[list[str], list[np.ndarray]]:
         if n != rows:  # the caller reports the mismatch with the sidecar
             return header, [np.empty(n)] + [np.empty(0) for _ in header[1:]]
         out = [np.empty(n) for _ in header]
-        k = 0
-        for batch in pf.iter_batches(batch_size=PARQUET_ROW_GROUP, use_threads=False):
-            m = batch.num_rows
-            for j, (name, arr) in enumerate(zip(header, out)):
-                col = batch.column(j)
+        # one column at a time: the reader then holds one column chunk's pages, not a row group's
+        for name, arr in zip(header, out):
+            k = 0
+            for batch in pf.iter_batches(batch_size=PARQUET_ROW_GROUP, columns=[name], use_threads=False):
+                col, m = batch.column(0), batch.num_rows
                 if col.null_count:
                     i = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
                     raise DataError(f"{path}: column {name!r}, {_row(k + i, False)}: value is missing (null)")
                 arr[k:k + m] = _arrow_values(col)
-            k += m
+                k += m
     except DataError:
         raise
     except (pa.ArrowException, OSError, ValueError) as exc:
