@@ -267,16 +267,25 @@ class PeerResult:
 # --- SciPy baseline -------------------------------------------------------------------------------
 
 def _simulate_ivp(problem: PeerProblem, exp: PeerExperiment, p: Mapping[str, float], rtol: float,
-                  atol: float, method: str, x0: np.ndarray | None = None) -> np.ndarray:
-    """States at the sample times, (N, nx), by one adaptive solve_ivp call with ZOH inputs."""
+                  atol: float, method: str, x0: np.ndarray | None = None,
+                  deadline: float | None = None, timeout: type[Exception] | None = None) -> np.ndarray:
+    """States at the sample times, (N, nx), by one adaptive solve_ivp call with ZOH inputs.
+
+    ``deadline`` (a ``time.perf_counter()`` value): the right-hand side raises ``timeout`` once it is passed, so
+    that one stiff simulation cannot overrun a time limit by minutes.
+    """
     t = exp.t
     u = exp.u
     t0, dt = float(t[0]), float(t[1] - t[0])
     last = t.size - 1
     extra = problem.rhs_kwargs(p) if problem.rhs_kwargs is not None else {}
     x_init = exp.x0 if x0 is None else x0
+    calls = [0]
 
     def fun(tt, x):
+        calls[0] += 1
+        if deadline is not None and calls[0] % 64 == 0 and time.perf_counter() > deadline:
+            raise timeout()
         # Zero-order hold: u[k] holds on [t_k, t_{k+1}); the small shift keeps a sample instant on its own sample.
         k = min(int((tt - t0) / dt + 1e-9), last)
         return problem.rhs(x, u[k], p, **extra)
@@ -356,7 +365,8 @@ def scipy_fit(problem: PeerProblem, *, rtol: float = 1e-6, atol: float = 1e-9, m
         res = []
         for exp, x0 in zip(problem.experiments, x0s):
             counter["sim"] += 1
-            x = _simulate_ivp(problem, exp, p, rtol, atol, method, x0)
+            x = _simulate_ivp(problem, exp, p, rtol, atol, method, x0,
+                              None if time_limit is None else t0 + time_limit, _TimeUp)
             r = (_measure(problem, exp, x, p) - exp.y) * inv_sigma if np.all(np.isfinite(x)) else \
                 np.full(exp.y.shape, np.nan)
             # A failed simulation becomes a large finite residual so the trust region shrinks.

@@ -615,6 +615,9 @@ def main(argv=None) -> int:
                     help=f"starts per synthetic problem for the SciPy baseline (default {SCIPY_STARTS})")
     ap.add_argument("--peer-time-limit", type=float, default=PEER_TIME_LIMIT,
                     help=f"s per start for the CasADi peer (IPOPT max_wall_time; default {PEER_TIME_LIMIT:g})")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the (problem, method) results kept in OUT/parts/ by an earlier run with the same "
+                         "options (runs split over processes with --problems are joined this way)")
     ap.add_argument("--no-isolate", action="store_true", help="run the workers in this process")
     ap.add_argument("--update-reference", action="store_true", help="with --quick: rewrite the committed reference")
     ap.add_argument("--estimator-options", default="{}",
@@ -646,6 +649,8 @@ def main(argv=None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
 
     cas = casiopeia_status()
+    parts = out_dir / "parts"
+    parts.mkdir(exist_ok=True)
     problems = []
     for name in names:
         by_method = {}
@@ -657,7 +662,14 @@ def main(argv=None) -> int:
                    "max_starts": args.scipy_starts if method == "scipy" else None,
                    "limits": {"peer": args.peer_time_limit, "scipy": args.scipy_time_limit},
                    "estimator_options": json.loads(args.estimator_options)}
-            res = worker(job) if args.no_isolate else run_isolated(job, WORKER_TIMEOUT)
+            # every (problem, method) is kept as it finishes: a stopped run loses nothing, --resume goes on
+            part = parts / f"{name}.{method}.json"
+            if args.resume and part.is_file():
+                res = json.loads(part.read_text())
+                print(f"[hard] {name:<24} {METHOD_LABELS[method]:<24} resumed from {part}", file=sys.stderr)
+            else:
+                res = worker(job) if args.no_isolate else run_isolated(job, WORKER_TIMEOUT)
+                part.write_text(json.dumps(_clean(res)))
             info = info or res.get("info")
             by_method[method] = res
         problems.append(summarise(name, info or {}, by_method))
