@@ -130,7 +130,7 @@ RESULTS: tuple[Result, ...] = (
     Result("means", ("benchmarks/means.json", "benchmarks/means.md"), (("benchmarks/means.py",),),
            "≈ 30 min", None, note="timings: regenerated, never compared"),
     Result("reading", ("benchmarks/reading.json", "benchmarks/reading.md"),
-           (("benchmarks/reading.py", "--rows", "1000000", "--repeats", "1"),), "≈ 2 min", None,
+           (("benchmarks/reading.py", "--rows", "1000000", "--repeats", "3"),), "≈ 2 min", None,
            note="timings: regenerated, never compared"),
 )
 
