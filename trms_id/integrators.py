@@ -165,10 +165,7 @@ def with_hold(opts: IntegratorOptions | None, hold: str | None) -> IntegratorOpt
 
 def step_inputs(U: np.ndarray, hold: str) -> np.ndarray:
     """(N−1, nu·k) input rows of the N−1 steps between N samples: ``u_k`` (zoh) or ``[u_k, u_k+1]`` (foh)."""
-    U = np.asarray(U, dtype=float)
-    if U.ndim == 1:
-        U = U[:, None]
-    return np.hstack([U[:-1], U[1:]]) if hold == "foh" else U[:-1]
+    return sample_step_inputs(U, hold)[:-1]
 
 
 def _sundials_or_collocation(model: Model, h: float, opts: IntegratorOptions) -> ca.Function:

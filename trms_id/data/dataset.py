@@ -458,8 +458,8 @@ def _read_csv(path: Path, rows: int) -> tuple[list[str], list[np.ndarray]]:
     states: neither the file's bytes nor a whole Arrow table are ever held, so the peak memory is the arrays
     plus a few blocks. Every block is scanned as it is read for bytes that pyarrow would tolerate but the
     format does not (blanks and tabs, which it trims; quotes; a carriage return outside CRLF, which it takes
-    as a line end); a blank line it refuses itself (an empty field is not a number). Anything the fast path does not take goes to :func:`_diagnose_csv`, which names the
-    file, row and column of the first defect.
+    as a line end); a blank line it refuses itself (an empty field is not a number). Anything the fast path
+    does not take goes to :func:`_diagnose_csv`, which names the file, row and column of the first defect.
     """
     try:
         fh = open(path, "rb")
