@@ -598,3 +598,29 @@ def test_nominal_fit_that_raises_still_gives_a_report(monkeypatch, tmp_path):
     d = write_discovery(tmp_path, res, plots=True)
     assert d["exit_code"] == 1 and d["nominal_routes"][0]["error"].startswith("FloatingPointError")
     assert "nominal fit failed" in (tmp_path / "report.md").read_text()
+
+
+def test_effects_outside_the_extracted_force_equations_are_ranked_by_the_output_score():
+    """Only the measured vessel's equation has an extracted force; the pump feeds the unmeasured upper vessel
+    and a sensor offset acts on no equation. Their force-space columns are identically zero, which is no
+    evidence either way: they must still be scored in output space, not dropped as "already in the model"
+    (the pump saturation was never tried before this was fixed)."""
+    from benchmarks.discovery import generic
+    from benchmarks.discovery.harness import Case
+    from trms_id.discovery import discover
+    from trms_id.effects.library import library_for
+    from trms_id.effects.scales import signal_scales
+
+    spec, P, splits, est, truth = generic.vessels_case(Case("generic", "vessels", "pump_saturation", 10.0, 0))
+    res = discover(spec, P, splits, est, generic.discovery_options())
+    bare = spec.build()
+    e0 = splits["train"][0]
+    library = library_for(bare, spec, scales=signal_scales(bare, e0.t, u=e0.u, y=e0.y, outputs=e0.outputs))
+    ranked = {c.effect.name: c for c in res.first_ranking}
+    assert set(ranked) == {e.name for e in library}
+    for name in ("saturation@pump", "delay@pump", "offset@level"):
+        assert np.isfinite(ranked[name].score) and ranked[name].score > 0
+        assert not np.isfinite(ranked[name].partial_r2)  # no force evidence, and none invented
+    assert res.verdict == "found" and res.found == ("saturation@pump",)
+    level = res.accepted[0].candidate.shape["level"]  # the grid point chosen (the grid is sized from the data)
+    assert abs(level - truth["u_max"]) < 0.1 * truth["u_max"]

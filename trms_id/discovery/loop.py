@@ -306,11 +306,15 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         n_steps = len(steps)
         tests = base.tests
         det = combine(tests, options.alpha)
-        if (not det.detected or it == options.max_additions) and settle():
+        # White residuals stop the search only with the whiteness gate; without it the candidates are still
+        # tested (their likelihood-ratio test keeps its level on white residuals) and a clean null ends below
+        # as nothing_missing when none passes.
+        stop = (options.whiteness_gate and not det.detected) or it == options.max_additions
+        if stop and settle():
             continue
         if not tests:
             steps.append(StepRecord("residual tests", "failed", "no finite training residual", it))
-        if not det.detected or it == options.max_additions:
+        if stop:
             end = "white" if not det.detected else "max_additions"
             iterations.append(Iteration(it, det, tests, None, (), (), None, (), "", time.perf_counter() - t_it))
             break
@@ -346,7 +350,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             del steps[n_steps:]  # records of the iteration redone
             continue
         if not cands:
-            end = "no_candidates"
+            end = "no_candidates" if det.detected else "white"
             iterations.append(Iteration(it, det, tests, force, (), (), None, (), "", time.perf_counter() - t_it,
                                         ranking=ranking))
             break
@@ -416,7 +420,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             elif refits and all(r.error is not None or r.result is None for r in refits):
                 end = "failed"
             else:
-                end = "unexplained"
+                end = "unexplained" if det.detected else "white"
             break
         accepted.append(chosen)
         accepted_at.append(it)

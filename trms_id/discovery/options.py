@@ -39,6 +39,13 @@ class DiscoveryOptions:
         Refuse a candidate whose refit does not lower the training residuals' Ljung–Box Q. Off by default:
         residual whiteness is a reported diagnostic (discovery.md §5); a real effect under coloured noise or
         another unmodelled effect can raise Q while it improves the held-out error.
+    whiteness_gate : bool
+        Stop without testing any candidate when the training residuals pass the residual tests (the "detect"
+        step of discovery.md as a gate). Off by default: the gate is a whiteness veto on the whole search, and
+        the level benchmark shows the likelihood-ratio test keeps its level on white residuals without it
+        (0 of 500 at 1 %), while a weak effect that the nominal partly absorbed can leave residuals that pass
+        25-lag whiteness tests and still be found by the targeted test. White residuals with nothing accepted
+        give ``nothing_missing`` either way.
     null_refit : bool
         Refit the nominal model from each passing candidate's optimum with the effect removed; a gain the
         null refit also reaches is the nominal improving, not a discovery (discovery.md §5).
@@ -79,6 +86,7 @@ class DiscoveryOptions:
     nominal_starts: int = 1
     suspect_starts: int = 2
     whiteness_veto: bool = False
+    whiteness_gate: bool = False
     null_refit: bool = True
     max_nominal_restarts: int = 2
     alpha: float = 0.01
@@ -110,7 +118,7 @@ class DiscoveryOptions:
         v = self.refit_budget
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1e6:
             raise EstimationError(f"discovery.refit_budget: must be a non-negative number, got {v!r}")
-        for name in ("null_refit", "whiteness_veto"):
+        for name in ("null_refit", "whiteness_veto", "whiteness_gate"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"discovery.{name}: must be true or false, got {getattr(self, name)!r}")
         if self.library is not None:

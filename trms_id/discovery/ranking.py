@@ -185,6 +185,10 @@ class Ranking:
         return {"columns_scored": self.columns_scored, "skipped": [{"effect": e, "reason": r} for e, r in self.skipped]}
 
 
+class _NoForceEvidence(Exception):
+    """The effect's force-space column is identically zero: it does not act in an extracted force equation."""
+
+
 def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: ForceResult | None,
                     library: EffectLibrary, options: DiscoveryOptions,
                     score_data: Mapping[str, Any] | None = None) -> Ranking:
@@ -240,7 +244,12 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                     Cp = np.column_stack([proj(C[:, j]) for j in range(C.shape[1])])
                     if not np.all(np.isfinite(Cp)):
                         raise FloatingPointError("non-finite force-space column")
-                    if np.linalg.norm(Cp) <= 1e-6 * max(np.linalg.norm(C), 1e-300):
+                    if not np.any(C):
+                        # The effect acts in no equation whose force was extracted (an input feeding an
+                        # unmeasured storage, an output offset): the force space has no evidence either way,
+                        # and the output-space score alone ranks it.
+                        raise _NoForceEvidence
+                    if np.linalg.norm(Cp) <= 1e-6 * np.linalg.norm(C):
                         grid_scores.append((str(shape), 0.0))
                         continue  # already in the model (exactly collinear with a nominal column)
                     beta = np.linalg.lstsq(Cp, r, rcond=None)[0]
@@ -257,6 +266,8 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                                      pv, admissible, fitted if np.any(fitted) else Cp[:, 0])
                     key = r2
                     best_r2 = r2 if not math.isfinite(best_r2) else max(best_r2, r2)
+                except _NoForceEvidence:
+                    pass
                 except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError) as exc:
                     log.info("force-space score of %s %s failed: %s", eff.name, shape, exc)
             if score_data is not None:

@@ -10,7 +10,8 @@ verdict            exit   meaning
 ``found``          0      at least one library effect passed every acceptance rule; the final model contains it
 ``ambiguous``      0      confusable effects pass equally well; nothing is picked, the separating experiment is
                           named
-``nothing_missing`` 0     the residual tests of the (best) nominal model pass: nothing is detected
+``nothing_missing`` 0     the residual tests of the (best) nominal model pass and no library effect passes the
+                          acceptance rules: nothing is detected
 ``unexplained``    0      the residuals are not white, yet no library effect passes the acceptance rules:
                           something the library cannot name may be missing (or the noise is coloured)
 ``no_candidates``  0      the residuals are not white, but no library effect applies to this model
@@ -45,7 +46,8 @@ VERDICTS: dict[str, Verdict] = {v.code: v for v in (
     Verdict("found", "at least one library effect passed every acceptance rule; the final model contains it", 0,
             True),
     Verdict("ambiguous", "confusable effects pass equally well; nothing is picked", 0, True),
-    Verdict("nothing_missing", "the residual tests of the nominal model pass: no missing effect is detected", 0),
+    Verdict("nothing_missing", "the residual tests of the nominal model pass and no library effect passes the "
+                               "acceptance rules: no missing effect is detected", 0),
     Verdict("unexplained", "the residuals are not white, yet no library effect passes the acceptance rules", 0),
     Verdict("no_candidates", "the residuals are not white, but no library effect applies to this model", 0),
     Verdict("nominal_failed", "the nominal fit did not converge or has non-finite residuals; no effect is blamed",
@@ -71,7 +73,7 @@ def headline(code: str, found: Sequence[str] = (), ambiguous: Sequence[str] = ()
     elif code == "ambiguous":
         text = f"**ambiguous** between {', '.join(ambiguous)} — separate with: {separating}"
     elif code == "nothing_missing":
-        text = "**nothing missing** (the residual tests of the nominal model pass)"
+        text = "**nothing missing** (the residual tests of the nominal model pass, and no candidate passes)"
     elif code == "unexplained":
         text = ("**unexplained residual structure** (the residuals are not white, but no library effect passes the "
                 "acceptance rules: something the library cannot name may be missing, or the noise is coloured; "
