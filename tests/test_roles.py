@@ -474,3 +474,54 @@ def test_models_term_choice_lists_the_parameters_it_brings(capsys):
     assert "expected SLOT=KIND" in capsys.readouterr().err
     assert main(["models", "rig.tanks", "--option", "n_tanks=3"]) == 0
     assert "h3 [m]" in capsys.readouterr().out
+
+
+TWO_MASS = '''
+"""Two carts on springs, only their separation measured (a strain-gauge reading): a user model whose second
+mass has no extracted force and whose output measures no single state."""
+from trms_id.models.base import System
+
+
+class TwoMass(System):
+    name = "user.two_mass"
+    description = "two carts, spring-coupled, separation measured"
+
+    def equations(self, b, options):
+        x1 = b.state("x1", "m", "cart 1 position")
+        v1 = b.state("v1", "m/s", "cart 1 velocity")
+        x2 = b.state("x2", "m", "cart 2 position")
+        v2 = b.state("v2", "m/s", "cart 2 velocity")
+        f = b.input("f", "N", "force on cart 1")
+        k = b.parameter("k", 50.0, 0.0, 1e4, unit="N/m")
+        c = b.parameter("c", 1.0, 0.0, 1e3, unit="N·s/m")
+        b.derivative("x1", v1)
+        b.derivative("v1", f - k * (x1 - x2) - c * v1)
+        b.derivative("x2", v2)
+        b.derivative("v2", k * (x1 - x2) - k * x2 - c * v2)
+        b.output("gap", x1 - x2, "m", "separation of the carts")
+
+
+SYSTEM = TwoMass()
+'''
+
+
+def test_role_library_covers_unobserved_equations_and_mixed_outputs(tmp_path):
+    """Friction on every velocity, cubic stiffness on every position, a coupling into every equation the input
+    does not drive and the sensor effects on an output that mixes states: issue 13's library "on any user
+    model", not only on the equations a residual force is extracted for."""
+    from trms_id.effects.library import library_for
+
+    path = tmp_path / "two_mass.py"
+    path.write_text(TWO_MASS)
+    spec = ModelSpec(load_system_file(path))
+    model = spec.build()
+    assert roles(model).output("gap").state is None
+    names = set(library_for(model, spec).names())
+    for state in ("v1", "v2"):
+        assert {f"coulomb@{state}", f"stribeck@{state}"} <= names
+    assert {"cubic@x1", "cubic@x2", "coupling@f>v2", "offset@gap", "scale@gap", "drift@gap"} <= names
+    assert "coupling@f>v1" not in names  # the input drives that equation already
+    for name in ("coulomb@v2", "cubic@x2", "offset@gap"):  # each embeds and changes the model
+        eff = library_for(model, spec)[name]
+        aug = spec.with_added(eff.spec(eff.shapes()[0])).build()
+        assert set(aug.parameters.names) > set(model.parameters.names)

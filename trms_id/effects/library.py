@@ -40,14 +40,17 @@ def role_effects(model: Model, model_roles: ModelRoles | None = None, scales: Si
                  kinds: Collection[str] | None = None) -> list[Effect]:
     """The generic effects that apply to ``model``'s roles (discovery.md §5).
 
-    * every velocity whose acceleration equation is observed (a force equation): Coulomb and Stribeck
-      friction, decoys quadratic drag and constant bias;
-    * every measured position with a velocity: cubic stiffness;
+    * every velocity: Coulomb and Stribeck friction, the decoy quadratic drag; the decoy constant bias where
+      the acceleration equation is observed (a force equation);
+    * every position with a velocity: cubic stiffness;
     * every storage that is measured or declared non-negative (a level, ``lower=0``): overflow above a
       level; a constant-inflow decoy on measured storages;
-    * every input: delay, lag, dead-zone, saturation; a coupling into every force equation it does not
-      enter directly;
-    * every output that measures a state: offset, gain error, drift.
+    * every input: delay, lag, dead-zone, saturation; a coupling into every velocity or storage equation it
+      does not enter directly;
+    * every output: offset, gain error, drift.
+
+    An effect in an equation no residual force is extracted for (an unmeasured mass, the upper of two
+    vessels) has no force-space evidence; the output-space score ranks it (:mod:`trms_id.discovery.ranking`).
 
     Parameters
     ----------
@@ -63,7 +66,7 @@ def role_effects(model: Model, model_roles: ModelRoles | None = None, scales: Si
                          f"(kinds: {', '.join(GENERIC_KINDS)})")
     out: list[Effect] = []
     forced = {f.state: f for f in r.force_equations}
-    velocities = [v for v in r.velocities if v.state in forced]
+    velocities = list(r.velocities)
     for v in velocities:
         if "coulomb" in want:
             out.append(g.coulomb_friction(v.state, s))
@@ -71,11 +74,11 @@ def role_effects(model: Model, model_roles: ModelRoles | None = None, scales: Si
             out.append(g.stribeck_friction(v.state, s))
         if "drag" in want:
             out.append(g.quadratic_drag(v.state, s))
-        if "bias" in want:
+        if "bias" in want and v.state in forced:
             out.append(g.bias_force(v.state, "velocity", s))
     if "cubic_stiffness" in want:
         for p in r.positions:
-            if p.measured and p.partner is not None:
+            if p.partner is not None:
                 out.append(g.cubic_stiffness(p.state, p.partner, s))
     for st in r.storages:
         if "overflow" in want and (st.measured or _bounded_below(model, st.state)):
@@ -95,12 +98,10 @@ def role_effects(model: Model, model_roles: ModelRoles | None = None, scales: Si
         if "saturation" in want:
             out.append(g.input_saturation(inp.name, s, partners=overflows))
         if "coupling" in want:
-            for f in r.force_equations:
-                if f.state not in inp.equations:
-                    out.append(g.input_coupling(inp.name, f.state, "equation", s))
-    for o in r.outputs:
-        if o.state is None:
-            continue
+            for st in list(r.velocities) + list(r.storages):
+                if st.state not in inp.equations:
+                    out.append(g.input_coupling(inp.name, st.state, "equation", s))
+    for o in r.outputs:  # a sensor's offset, gain and drift act on its reading, whatever it measures
         if "offset" in want:
             out.append(g.output_offset(o.name, s))
         if "scale" in want:
