@@ -356,3 +356,12 @@ def test_quick_generic_subset_reproduces_the_committed_cases(tmp_path):
     assert doc["header"]["complete"] and len(doc["records"]) == len(generic.cases(quick=True))
     diffs = bench_run.compare_with_committed(doc, committed)
     assert not diffs, "committed benchmark results no longer match the code (regenerate them):\n" + "\n".join(diffs)
+
+
+def test_an_unreachable_strength_is_capped_and_recorded_not_chased():
+    """Seed 3 puts the weir crest just under the record's peak level: clipping there cannot change the level by
+    10 σ. Sizing stops at the weir that already clips (θ capped) instead of growing θ until the truth turns
+    stiff (it ran for hours), and the case records the strength it realised."""
+    spec, P, splits, est, info = generic.vessels_case(Case("generic", "vessels", "overflow", 10.0, 3))
+    assert 2.0 < info["strength_realised"] < 5.0
+    assert info["theta"] <= 100.0 * info["area"] / generic.DT_VESSELS * (1 + 1e-12)

@@ -265,8 +265,12 @@ def vessels_case(case: Case):
             y = replace(eff, h0=h0s["train"][0]).simulate(t, u0)
             return float(np.sqrt(np.mean((y - base) ** 2)) / SIGMA_VESSELS)
 
-        theta, s_real = size_to_strength(strength, _THETA0_VESSELS[case.effect], case.strength,
-                                         upper=0.95 if case.effect == "pump_saturation" else None)
+        # Caps: a pump cannot lose more than 95 % of its command; a weir spilling faster than the vessel's
+        # 1/100-sample time constant already clips the level at its crest, so its strength saturates there (a
+        # crest near the record's peak cannot reach s = 10: the record keeps the realised strength), and a
+        # larger θ only makes the truth stiff.
+        upper = {"pump_saturation": 0.95, "overflow": 100.0 * v.area / DT_VESSELS}.get(case.effect)
+        theta, s_real = size_to_strength(strength, _THETA0_VESSELS[case.effect], case.strength, upper=upper)
         truth = _vessels_effect(v, case.effect, theta, case.seed, h_train, u0)
     else:
         truth = v

@@ -61,8 +61,11 @@ def held_segments(t: np.ndarray, U: np.ndarray, delays: Mapping[int, float] | No
 
 def integrate_held(rhs: Callable[[float, np.ndarray, np.ndarray], np.ndarray], x0: np.ndarray, t: np.ndarray,
                    U: np.ndarray, delays: Mapping[int, float] | None = None, *, atol: float | np.ndarray = 1e-12,
-                   rtol: float = RTOL, max_step: float = np.inf) -> np.ndarray:
-    """States (N, nx) at the sample times ``t`` of dx/dt = rhs(t, x, u) with ZOH (and delayed) inputs."""
+                   rtol: float = RTOL, max_step: float = np.inf, method: str = "DOP853") -> np.ndarray:
+    """States (N, nx) at the sample times ``t`` of dx/dt = rhs(t, x, u) with ZOH (and delayed) inputs.
+
+    ``method``: the ``solve_ivp`` method; a truth that can turn stiff (a weir spilling fast) needs one that
+    switches to an implicit scheme (``"LSODA"``), or an explicit method crawls at its stability limit."""
     edges, values = held_segments(t, U, delays)
     X = np.empty((t.size, len(x0)))
     X[0] = x0
@@ -71,7 +74,7 @@ def integrate_held(rhs: Callable[[float, np.ndarray, np.ndarray], np.ndarray], x
     for j in range(edges.size - 1):
         a, b = edges[j], edges[j + 1]
         u = values[j]
-        sol = solve_ivp(lambda tt, xx: rhs(tt, xx, u), (a, b), x, method="DOP853", rtol=rtol, atol=atol,
+        sol = solve_ivp(lambda tt, xx: rhs(tt, xx, u), (a, b), x, method=method, rtol=rtol, atol=atol,
                         max_step=max_step)
         if not sol.success:
             raise RuntimeError(f"independent simulator: solve_ivp failed at t = {a:.4g} s: {sol.message}")
@@ -407,7 +410,9 @@ class TwoTanks:
             return d
 
         return integrate_held(rhs, np.array(self.h0, dtype=float), t, np.asarray(u).reshape(-1, 1),
-                              {0: self.tau} if self.tau else None, atol=np.array([1e-10, 1e-10]))
+                              {0: self.tau} if self.tau else None, atol=np.array([1e-10, 1e-10]),
+                              # the spill term has time constant A/c_over: stiff when the sizing tries a large weir
+                              method="LSODA")
 
 
 def with_values(obj, **values):
