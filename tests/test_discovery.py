@@ -624,3 +624,39 @@ def test_effects_outside_the_extracted_force_equations_are_ranked_by_the_output_
     assert res.verdict == "found" and res.found == ("saturation@pump",)
     level = res.accepted[0].candidate.shape["level"]  # the grid point chosen (the grid is sized from the data)
     assert abs(level - truth["u_max"]) < 0.1 * truth["u_max"]
+
+
+def test_friction_on_a_mass_no_sensor_sees_is_found_from_a_mixed_output(tmp_path):
+    """Two carts, only their separation measured: Coulomb friction on the second cart acts in an equation no
+    residual force is extracted for, through an output that measures no single state. Data from the project's
+    simulator with the effect added (truth fc = 2.0 N/kg); discover names it and recovers it."""
+    from trms_id.discovery import DiscoveryOptions, discover
+    from trms_id.estimation import EstimationOptions, Experiment
+    from trms_id.integrators import IntegratorOptions
+    from trms_id.models.registry import ModelSpec, load_system_file
+    from trms_id.simulation import simulate
+    from test_roles import TWO_MASS
+
+    path = tmp_path / "two_mass.py"
+    path.write_text(TWO_MASS)
+    spec = ModelSpec(load_system_file(path))
+    truth = spec.with_added({"kind": "friction.coulomb", "role": "velocity", "state": "v2"}).build()
+    values = {"k": 50.0, "c": 1.0, "fc_v2": 2.0}
+    t = np.arange(1500) * 0.01
+    sigma = 1e-3
+
+    def record(name, seed):
+        rng = np.random.default_rng(seed)
+        u = np.repeat(rng.uniform(-20.0, 20.0, 30), 50)[: t.size]
+        y = simulate(truth, t, u[:, None], values, {}, IntegratorOptions("rk4", substeps=4))["gap"]
+        y = y + sigma * np.random.default_rng(100 + seed).standard_normal(t.size)
+        return Experiment(name, t, u[:, None], y[:, None], ("gap",), {}, ())
+
+    splits = {"train": [record("train1", 1), record("train2", 2)], "validation": [record("val", 3)]}
+    est = EstimationOptions(shooting_interval=10, integrator=IntegratorOptions("rk4", substeps=2),
+                            noise_sigma={"gap": sigma}, max_iter=200)
+    res = discover(spec, spec.build().parameters, splits, est, DiscoveryOptions(workers=1))
+    assert res.verdict == "found" and res.found == ("coulomb@v2",)
+    fitted = res.accepted[0].result.parameters
+    assert abs(fitted["fc_v2"].value - 2.0) < 0.05 * 2.0
+    assert abs(fitted["k"].value - 50.0) < 0.01 * 50.0
