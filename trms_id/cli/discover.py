@@ -7,6 +7,7 @@ Exit code of ``discover``: the verdict's (:mod:`trms_id.discovery.verdicts`): 0 
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -94,7 +95,9 @@ def cmd_discover(args) -> int:
         _print("  nominal parameters at bounds: " + ", ".join(f"{b['name']} ({b['bound']})" for b in res.at_bounds))
     if res.first_ranking:
         _print("  top candidates: " + ", ".join(
-            f"{c.effect.name} (score={c.score:.4g}, force R²={c.partial_r2:.3f})" for c in res.first_ranking[:5]))
+            f"{c.effect.name} (score={c.score:.4g}, force R²="
+            f"{f'{c.partial_r2:.3f}' if math.isfinite(c.partial_r2) else 'none: acts in no extracted equation'})"
+            for c in res.first_ranking[:5]))
     _print(f"  wall time {res.wall_time:.1f} s = {res.speed_ratio:.2f} × the nominal fit")
     _print(f"run folder: {folder}")
     return res.exit_code

@@ -110,8 +110,10 @@ def discovery_dict(res: DiscoveryResult) -> dict:
 def _fmt(v: Any, spec: str = ".4g") -> str:
     if v is None:
         return "—"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "inf"
+    if isinstance(v, float) and math.isnan(v):
+        return "—"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
     return format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
@@ -177,7 +179,11 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         lines.append("None.")
     for a in d["accepted"]:
         lines.append(f"### {a['name']}: {a['title']}")
-        lines.append(f"- equation: `{a['equation']}`, enters at site `{a['site']}` as `{a['term']}`")
+        term = a.get("term") or {}
+        target = term.get("state") or term.get("input") or term.get("output")
+        # site effects (the TRMS, the gyro) name their site; role effects name the role and signal they bind to
+        where = f"at site `{a['site']}`" if a.get("site") else f"as a {term.get('role', 'role')} term on `{target}`"
+        lines.append(f"- equation: `{a['equation']}`, enters {where}: `{a['term']}`")
         lines.append(f"- validation error drop {100 * a['val_drop']:.1f} %, LR test p = {_fmt(a['lr_p_adjusted'])}")
         for p in a["parameters"]:
             iv = p.get("interval95")
