@@ -17,7 +17,7 @@ model:
     state: v
 parameters:
   M:
-    value: 90.45363939832177
+    value: 90.4536393983218
     lower: 1.0
     upper: 1000.0
     vary: true
@@ -29,19 +29,19 @@ parameters:
     vary: false
     unit: N/V
   offset:
-    value: -3.2560882358721095
+    value: -3.2560882358721064
     lower: -100.0
     upper: 100.0
     vary: true
     unit: N
   Fv:
-    value: 191.41549736103838
+    value: 191.4154973610376
     lower: 0.0
     upper: 10000.0
     vary: true
     unit: N/(m/s)
   fc_v:
-    value: 0.24222926269018805
+    value: 0.24222926269018885
     lower: 0.0
     upper: 34.5
     vary: true

@@ -43,7 +43,7 @@ model:
   add: []
 parameters:
   alpha_stop:
-    value: -0.5486241550140536
+    value: -0.5486241550140503
     lower: -0.8
     upper: -0.3
     vary: true
@@ -73,13 +73,13 @@ parameters:
     vary: false
     unit: m
   G:
-    value: 0.1441078416537836
+    value: 0.14410784165378326
     lower: 0.0
     upper: 5.0
     vary: true
     unit: N·m
   alpha_0:
-    value: -1.1244467071528625
+    value: -1.1244467071528668
     lower: -3.141592653589793
     upper: 0.5
     vary: true
@@ -91,7 +91,7 @@ parameters:
     vary: true
     unit: kg·m²
   T_m:
-    value: 0.09145205642884217
+    value: 0.09145205642884102
     lower: 0.001
     upper: 10.0
     vary: true
@@ -115,7 +115,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   thrust_p1_m:
-    value: 0.12455587444828199
+    value: 0.12455587444829717
     lower: 0.0
     upper: 10.0
     vary: true
@@ -127,19 +127,19 @@ parameters:
     vary: false
     unit: N
   thrust_p2_m:
-    value: 0.41557746083017627
+    value: 0.41557746083016456
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_n2_m:
-    value: 0.7195521870405932
+    value: 0.7195521870406026
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_p3_m:
-    value: 1.6168172002517964e-07
+    value: 1.6168172002518353e-07
     lower: 0.0
     upper: 10.0
     vary: true
@@ -151,7 +151,7 @@ parameters:
     vary: false
     unit: N
   thrust_p4_m:
-    value: 5.0238985687408784e-08
+    value: 5.02389856874102e-08
     lower: 0.0
     upper: 10.0
     vary: true
@@ -163,7 +163,7 @@ parameters:
     vary: false
     unit: N
   k_p_t:
-    value: 6.034476133797103e-06
+    value: 6.034476133797133e-06
     lower: 0.0
     upper: 0.001
     vary: true
@@ -187,43 +187,43 @@ parameters:
     vary: false
     unit: N·m·s/rad
   fc_v:
-    value: 0.012375264970987588
+    value: 0.012375264970987458
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_v:
-    value: 6.9063257794621364e-09
+    value: 6.906325779461558e-09
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   fc_h:
-    value: 0.0032069117190651826
+    value: 0.003206911719065236
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_h:
-    value: 0.0011445190712953903
+    value: 0.0011445190712953692
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   K_c_m:
-    value: 0.05973348720736062
+    value: 0.05973348720736074
     lower: -5.0
     upper: 5.0
     vary: true
     unit: '-'
   T_p_m:
-    value: 0.10829773648045819
+    value: 0.1082977364804744
     lower: 0.001
     upper: 20.0
     vary: true
     unit: s
   T_0_m:
-    value: 0.6747196156265712
+    value: 0.6747196156265886
     lower: 0.0
     upper: 20.0
     vary: true
