@@ -279,6 +279,10 @@ SENSITIVITY: tuple[tuple[str, dict], ...] = (
     ("null residual · prewhiten AR(AIC), F", {"basis": "null", "method": "prewhiten"}),
     ("score · prewhiten AR(AIC), F", {"basis": "score", "method": "prewhiten"}),
     ("score · batch means, 5 batches, F", {"basis": "score", "method": "batch_means", "batches": 5}),
+    ("direction · AR(AIC) spectrum along the fitted change, F", {"basis": "direction"}),
+    ("direction · AR(AIC) spectrum along the fitted change, χ²", {"basis": "direction", "reference": "chi2"}),
+    ("direction · AR(3) spectrum along the fitted change, F", {"basis": "direction", "order": 3}),
+    ("direction · AR(10) spectrum along the fitted change, F", {"basis": "direction", "order": 10}),
 )
 
 

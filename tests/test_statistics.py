@@ -14,8 +14,8 @@ from scipy import stats
 from scipy.signal import lfilter
 
 from trms_id.analysis import residuals
-from trms_id.analysis.statistics import (AcceptanceThresholds, LRV_METHODS, adjust, autocovariance, bandwidth,
-                                         effective_sample_size, long_run_variance, lr_test)
+from trms_id.analysis.statistics import (AcceptanceThresholds, LRV_METHODS, adjust, ar_spectrum_along, autocovariance,
+                                         bandwidth, effective_sample_size, long_run_variance, lr_test)
 from trms_id.data.noise import corrupt
 from trms_id.errors import ConfigError
 
@@ -303,6 +303,57 @@ def test_lr_test_detects_a_real_effect_under_colour():
         e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
         hits += lr_test({"a": e0}, {"a": e1}, 1).p < 0.01
     assert hits >= 40
+
+
+def test_ar_spectrum_along_a_direction_matches_the_toeplitz_quadratic_form():
+    """dᵀΣ̂d from the frequency domain equals the quadratic form with the AR model's exact autocovariance; on AR(1)
+    φ = 0.9 a sinusoid at ω = 0.075 rad/sample is inflated by S(ω)/γ(0) ≈ 12.6 (not the long-run 19), and a
+    long record's estimate is within its own delta-method spread of that truth."""
+    from scipy.linalg import toeplitz
+
+    rng = np.random.default_rng(31)
+    n, phi = 4000, 0.9
+    e = _ar1(rng, n, phi)
+    d = np.sin(0.075 * np.arange(n))
+    q, nu, p = ar_spectrum_along(e, d, order=1)
+    # the same AR(1) model's autocovariance γ(k) = s²φ̂^|k|/(1 − φ̂²), summed in the time domain
+    x = e - e.mean()
+    f = x[1:] @ x[:-1] * 2 / (x[1:] @ x[1:] + x[:-1] @ x[:-1])  # Burg's first reflection coefficient
+    s2 = np.mean(x ** 2) * (1 - f * f)
+    exact = d @ toeplitz(s2 * f ** np.arange(n) / (1 - f * f)) @ d
+    assert p == 1 and q == pytest.approx(exact, rel=1e-6)
+    truth = (1 - phi ** 2) / abs(1 - phi * np.exp(-0.075j)) ** 2
+    assert truth == pytest.approx(12.6, abs=0.1)
+    kappa = q / (np.var(e) * (d @ d))
+    assert abs(math.log(kappa / truth)) < 3 * math.sqrt(2 / nu)
+    assert 50 < nu < 5000  # finite: the AR model's uncertainty at ω
+
+
+def test_direction_basis_holds_its_level_and_keeps_power_on_a_fast_change():
+    """A change at 0.6 Hz (50 Hz sampling) on AR(1) φ = 0.9 noise: the direction basis charges the noise spectrum
+    at the change's frequency, the alternative basis its long-run variance. Both hold the 5 % level on 300
+    nulls; the direction basis has more power on the same effect."""
+    n = 750
+    t = np.arange(n) * 0.02
+    X0 = np.column_stack([np.ones(n), np.sin(2 * np.pi * 0.2 * t), np.cos(2 * np.pi * 0.2 * t)])
+    z = np.sin(2 * np.pi * 0.6 * t)
+    X1 = np.column_stack([X0, z])
+
+    def pvals(beta, runs, seed):
+        rng = np.random.default_rng(seed)
+        out = {"alternative": [], "direction": []}
+        for _ in range(runs):
+            y = X0 @ [0.1, 1.0, 0.5] + beta * z + _ar1(rng, n, 0.9)
+            e0 = y - X0 @ np.linalg.lstsq(X0, y, rcond=None)[0]
+            e1 = y - X1 @ np.linalg.lstsq(X1, y, rcond=None)[0]
+            for b in out:
+                out[b].append(lr_test({"a": e0}, {"a": e1}, 1, basis=b).p)
+        return {b: np.asarray(v) for b, v in out.items()}
+
+    null = pvals(0.0, 300, 32)
+    assert np.mean(null["direction"] < 0.05) <= _band(300)[1]
+    effect = pvals(0.6, 60, 33)
+    assert np.mean(effect["direction"] < 0.01) > np.mean(effect["alternative"] < 0.01) + 0.15
 
 
 def test_lr_test_pools_experiments_and_outputs():

@@ -33,7 +33,7 @@ from ..errors import ConfigError
 
 LRV_METHODS = ("newey_west", "batch_means", "prewhiten")
 BANDWIDTH_RULES = ("andrews", "nw1994")
-BASES = ("restored", "null", "alternative", "score")
+BASES = ("restored", "null", "alternative", "score", "direction")
 REFERENCES = ("F", "chi2")
 ADJUST_METHODS = ("bonferroni", "holm")
 
@@ -301,7 +301,7 @@ class LRTest:
     n : int
         Number of samples (time points) over the experiments.
     n_eff : float
-        Σ_e n_eff,e, in [1, n].
+        Σ_e n_eff,e: in [1, n], except with ``basis="direction"`` (up to n², see :func:`lr_test`).
     basis, method : str
         How n_eff was computed (see :func:`lr_test`).
     reference : str
@@ -378,6 +378,81 @@ def _score_kappa(r0: np.ndarray, r1: np.ndarray, method: str, tuning: Mapping[st
     return min(max(n * est.value / (s2 * u), 1.0), float(n)), est.dof
 
 
+def ar_spectrum_along(e: np.ndarray, d: np.ndarray, *, max_order: int | None = None,
+                      order: int | None = None) -> tuple[float, float, int]:
+    """(dᵀΣ̂d, its degrees of freedom, AR order): the variance of the projection of noise like ``e`` on ``d``.
+
+    Σ̂ is the Toeplitz covariance of the Burg AR(p) model of ``e`` (p by AIC up to the Schwert rule, or
+    ``order``), evaluated in the frequency domain: dᵀΣ̂d = (1/2π)∫|D(ω)|²·σ̂²_u/|Â(e^{iω})|² dω, on a zero-padded
+    FFT grid of at least 8N points (the model's autocovariance aliases by less than its value at lag 8N). The
+    degrees of freedom ν = 2/Var(log dᵀΣ̂d) come from the delta method with the AR coefficients' covariance
+    σ̂²_u·Γ̂_p⁻¹/N and Var(σ̂²_u)/σ̂⁴_u = 2/N.
+
+    Unlike a long-run variance (the spectrum at frequency zero), this weighs the noise spectrum by the
+    spectrum of the tested direction: a change d at 0.6 Hz on AR(1) φ = 0.9 noise at 50 Hz is inflated by
+    S(0.6 Hz)/γ(0) ≈ 12.6, not by S(0)/γ(0) = 19, and a change confined to frequencies where slow noise is
+    weak is not charged for that noise at all.
+    """
+    x = np.asarray(e, dtype=float).ravel()
+    x = x - x.mean()
+    d = np.asarray(d, dtype=float).ravel()
+    n = x.size
+    if max_order is None:
+        max_order = int(min(math.floor(12.0 * (n / 100.0) ** 0.25), n // 10))  # Schwert (1989) rule
+    coefs, var = _burg(x, max_order if order is None else int(order))
+    if order is None:
+        i = int(np.argmin(n * np.log(np.maximum(var, 1e-300)) + 2.0 * np.arange(var.size)))
+    else:
+        i = len(coefs) - 1
+    a, s2 = coefs[i], float(var[i])
+    p = a.size
+    nfft = 1 << int(math.ceil(math.log2(8 * n)))
+    om = 2.0 * math.pi * np.arange(nfft // 2 + 1) / nfft
+    d2 = np.abs(np.fft.rfft(d, nfft)) ** 2
+    w = np.full(om.size, 2.0)  # rfft halves: interior frequencies count twice
+    w[0] = w[-1] = 1.0
+    phase = np.exp(-1j * np.outer(om, np.arange(1, p + 1)))
+    big_a = 1.0 - phase @ a if p else np.ones(om.size, dtype=complex)
+    spec = s2 / np.abs(big_a) ** 2
+    q = float(np.sum(w * d2 * spec)) / nfft
+    if not q > 0:
+        return 0.0, math.inf, p
+    relvar = 2.0 / n
+    if p:
+        # ∂S/∂a_i = 2σ²·Re(conj(A)·e^{−iωi})/|A|⁴
+        ds = 2.0 * s2 * np.real(np.conj(big_a)[:, None] * phase) / (np.abs(big_a) ** 4)[:, None]
+        grad = (w[:, None] * d2[:, None] * ds).sum(axis=0) / nfft / q
+        g = autocovariance(x, p - 1, demean=False)
+        gamma = g[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
+        try:
+            relvar += float(grad @ np.linalg.solve(gamma, grad)) * s2 / n
+        except np.linalg.LinAlgError:
+            return q, 1.0, p
+    return q, float(2.0 / relvar), p
+
+
+def _direction_kappa(r0: np.ndarray, r1: np.ndarray, tuning: Mapping[str, Any]) -> tuple[float, float]:
+    """(κ_d = Σ_o d_oᵀΣ̂_o d_o / Σ_o γ̂₀,o·|d_o|², pooled dof) along the fitted change d = e_null − e_alt, Σ̂_o the AR
+    model of output o's alternative residual; κ_d is bounded to [1/N, N] (it may fall below 1: a change at
+    frequencies where the noise is weaker than on average)."""
+    n = r1.shape[0]
+    d = r0 - r1
+    num, den, weights, dofs = 0.0, 0.0, [], []
+    for j in range(r1.shape[1]):
+        dj = d[:, j]
+        u = float(dj @ dj)
+        if not u > 0:
+            continue
+        q, nu, _ = ar_spectrum_along(r1[:, j], dj, max_order=tuning.get("max_order"), order=tuning.get("order"))
+        num += q
+        den += float(np.var(r1[:, j])) * u
+        weights.append(q)
+        dofs.append(nu)
+    if not (num > 0 and den > 0):
+        return 1.0, math.inf
+    return min(max(num / den, 1.0 / n), float(n)), _satterthwaite(weights, dofs)
+
+
 def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: int, *,
             basis: str = "alternative", method: str = "prewhiten", reference: str = "F", restore_alpha: float = 0.01,
             **tuning: Any) -> LRTest:
@@ -419,6 +494,14 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
 
         ``"score"``: κ of the score series s_t = Σ_o d_{t,o}·e_alt,t,o (a HAC Wald test along d; liberal in
         small samples).
+
+        ``"direction"``: κ_d = dᵀΣ̂d/(γ̂₀·|d|²), Σ̂ the covariance of the AR model of e_alt
+        (:func:`ar_spectrum_along`): the variance inflation of the noise's projection on the fitted change
+        itself, the noise spectrum weighed by the change's spectrum rather than taken at frequency zero. For
+        k = 1 and a linear model this is the exact Wald test of the least-squares estimate with an AR noise
+        covariance. κ_d may be below 1 (a change where the noise is weaker than on average, e.g. a fast change
+        on a random walk), so n_eff may exceed n. ``method`` is not used (the AR model is the estimator);
+        ``order`` and ``max_order`` tune it. The reference's ν is the delta-method dof of dᵀΣ̂d.
     method : {"prewhiten", "newey_west", "batch_means"}
         Long-run-variance estimator (:func:`estimate_long_run_variance`).
     reference : {"F", "chi2"}
@@ -485,6 +568,8 @@ def lr_test(null: Mapping[str, np.ndarray], alt: Mapping[str, np.ndarray], df: i
             n = r1.shape[0]
             if basis == "score":
                 kappa, nu = _score_kappa(r0, r1, method, tuning)
+            elif basis == "direction":
+                kappa, nu = _direction_kappa(r0, r1, tuning)
             else:
                 kappa, nu = _kappa(r1 + w * (r0 - r1), method, tuning)
             neff = n / kappa
