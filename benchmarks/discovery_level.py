@@ -56,6 +56,8 @@ from scipy import stats
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+if str(ROOT) not in sys.path:  # this checkout's trms_id, not whichever one is installed
+    sys.path.insert(0, str(ROOT))
 
 SIGMA = 1e-3  # rad, the noise scale of every row (the undeclared-effect benchmark's default)
 DT = 0.02  # s
@@ -303,6 +305,9 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
         key = {"null": "level", "power": "power", "strong": "power_strong", "delay": "delay"}[kind]
         out.setdefault(key, {})[row] = {**rate(ps), "adjusted": rate(ps, ADJUSTED),
                                         "first_seeds": _first_seeds(rs, ps)}
+        if kind == "null":
+            out.setdefault("n_eff", {})[row] = {"estimated_median": _median_n_eff(rs, cfg),
+                                                "true": true_n_eff(ROWS[row][0])}
         out["ljung_box"][f"{row}/{kind}"] = {"lr_rejects": int(sum(rej)), "lr_and_q_falls": int(sum(veto)),
                                              "q_falls": int(sum(r["q1"] < r["q0"] for r in rs)), "runs": len(rs)}
         out["fits"][f"{row}/{kind}"] = {
@@ -314,6 +319,23 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
             for label, c in SENSITIVITY:
                 out["sensitivity"].setdefault(label, {"options": c})[f"{row}/{kind}"] = rate([p_value(r, c) for r in rs])
     return out
+
+
+def true_n_eff(noise: Mapping[str, float]) -> float | None:
+    """N·γ(0)/σ²_LR of a stationary white + AR(1) row (None for the drift rows, which have no long-run variance)."""
+    if noise.get("drift_amplitude") or noise.get("walk_sigma"):
+        return None
+    w, a, phi = noise.get("sigma", 0.0) ** 2, noise.get("ar1_sigma", 0.0) ** 2, noise.get("ar1_phi", 0.0)
+    return float(N * (w + a) / (w + a * (1 + phi) / (1 - phi)))
+
+
+def _median_n_eff(rs: list[dict], cfg: Mapping[str, Any]) -> float | None:
+    """Median effective sample size the default statistic estimated on these runs."""
+    from trms_id.analysis.statistics import lr_test
+
+    vals = [lr_test({"train": r["e0"]}, {"train": r["e1"]}, r["df"], **cfg).n_eff for r in rs
+            if np.all(np.isfinite(r["e0"])) and np.all(np.isfinite(r["e1"]))]
+    return float(np.median(vals)) if vals else None
 
 
 def _first_seeds(rs: list[dict], ps: list[float]) -> dict:
@@ -413,6 +435,10 @@ def _pct(r: Mapping | None, ci: bool = True) -> str:
 
 def _basis_note(ev: Mapping) -> str:
     """Why the default basis is the alternative's residual, with this run's numbers for the two other bases."""
+    def _neff(row: str, which: str) -> str:
+        v = ev.get("n_eff", {}).get(row, {}).get(which)
+        return "—" if v is None else f"{v:.3g}"
+
     def cells(label: str, kind: str) -> str:
         d = next((v for k, v in ev["sensitivity"].items() if k.startswith(label)), {})
         return ", ".join(f"{row} {100 * d[f'{row}/{kind}']['rate']:.1f} %" for row in TARGET_ROWS
@@ -426,7 +452,19 @@ def _basis_note(ev: Mapping) -> str:
             "Their low level on slow noise is that incapacity, not calibration. Here: level of `restored at q(1 %)` "
             f"{cells('restored at q(1 %)', 'null')}; its power at s = 10 {cells('restored at q(1 %)', 'strong')} "
             f"(default: {cells('alternative · prewhiten AR(AIC), F (default)', 'strong')}). The default was chosen "
-            "on plain regressions and development seeds (1000+, 5000+, 7000+), before these seeds were evaluated.")
+            "on plain regressions and development seeds (1000+, 5000+, 7000+), before these seeds were evaluated."
+            "\n\n**Direction** (`basis='direction'`, added after the default was fixed): κ from the AR model of the "
+            "alternative's residual, its spectrum weighed by the fitted change's spectrum instead of taken at "
+            "frequency zero (the exact Wald variance for one linear parameter). On plain regressions with a change "
+            "at 0.6 Hz it gains power on AR(1) noise (`tests/test_statistics.py`); here the fitted change of the "
+            "cubic cable also absorbs slow noise, and the level is "
+            f"{cells('direction · AR(AIC) spectrum along the fitted change, F', 'null')} "
+            f"(default: {cells('alternative · prewhiten AR(AIC), F (default)', 'null')}). Both bases estimate the "
+            "noise from a residual the nominal's slow parameters and the effect have already cleaned of the slow "
+            f"component (effective sample size on mix_0.995: median {_neff('mix_0.995', 'estimated_median')} "
+            f"estimated, {_neff('mix_0.995', 'true')} true; ar1_0.9: {_neff('ar1_0.9', 'estimated_median')} against "
+            f"{_neff('ar1_0.9', 'true')}), so neither can see the noise the effect absorbed; the direction basis "
+            "stays an option, not the default.")
 
 
 def to_markdown(res: dict) -> str:

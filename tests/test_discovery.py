@@ -660,3 +660,40 @@ def test_friction_on_a_mass_no_sensor_sees_is_found_from_a_mixed_output(tmp_path
     fitted = res.accepted[0].result.parameters
     assert abs(fitted["fc_v2"].value - 2.0) < 0.05 * 2.0
     assert abs(fitted["k"].value - 50.0) < 0.01 * 50.0
+
+
+def test_an_overflow_between_grid_levels_is_found_alone_with_its_level_fitted():
+    """Two tanks, the lower level measured, a weir in the lower tank at a crest between the library's grid
+    levels (truth H = 0.16 m, k = 0.02 1/s, from the project's simulator). The score picks the nearest grid
+    level; the refit fits the level itself, so the overflow alone explains the data — before the refit freed
+    the level, a crest between grid points left a residual that a second, wrong addition took."""
+    from trms_id.discovery import DiscoveryOptions, discover
+    from trms_id.estimation import EstimationOptions, Experiment
+    from trms_id.integrators import IntegratorOptions
+    from trms_id.models.registry import ModelSpec
+    from trms_id.simulation import simulate
+
+    spec = ModelSpec("rig.tanks")
+    truth = spec.with_added({"kind": "storage.overflow", "role": "storage", "state": "h2", "level": 0.16,
+                             "width": 0.001}).build()
+    values = {"k_p": 0.0045, "c1": 0.05, "c2": 0.05, "k_over_h2": 0.02}
+    t = np.arange(0.0, 600.0, 1.0)
+    sigma = 1e-3
+
+    def record(name, seed):
+        rng = np.random.default_rng(seed)
+        u = np.repeat(rng.uniform(1.0, 8.0, 10), 60)[: t.size]
+        x = simulate(truth, t, u[:, None], values, {"h1": 0.1, "h2": 0.1}, IntegratorOptions("rk4", substeps=4))
+        y = x["h2"] + sigma * np.random.default_rng(100 + seed).standard_normal(t.size)
+        return Experiment(name, t, u[:, None], y[:, None], ("h2",), {"h1": 0.1, "h2": float(y[0])}, ("h2",))
+
+    splits = {"train": [record("train1", 1), record("train2", 2)], "validation": [record("val", 3)]}
+    peak = max(float(np.max(e.y)) for e in splits["train"])
+    assert peak > 0.2  # the weir is passed: the data carry the effect
+    est = EstimationOptions(shooting_interval=10, integrator=IntegratorOptions("rk4", substeps=2),
+                            noise_sigma={"h2": sigma}, max_iter=200)
+    res = discover(spec, spec.build().parameters, splits, est, DiscoveryOptions(workers=1))
+    assert res.verdict == "found" and res.found == ("overflow@h2",), (res.verdict, res.found)
+    fitted = res.accepted[0].result.parameters
+    assert abs(fitted["H_over_h2"].value - 0.16) < 0.05 * 0.16
+    assert abs(fitted["k_over_h2"].value - 0.02) < 0.1 * 0.02

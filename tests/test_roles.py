@@ -308,6 +308,44 @@ def test_deadzone_saturation_overflow_and_output_shapes(plain):
     assert y[-1] == pytest.approx(0.01 * t[-1], rel=1e-9)
 
 
+def test_fitted_levels_of_overflow_and_saturation(plain):
+    """``fit_level`` turns the gridded level into a parameter started at ``level`` (discover's refit): the same
+    right-hand side at the start, the level moves with the parameter, and impossible bounds are named."""
+    entry = {"kind": "storage.overflow", "role": "storage", "state": "h1", "level": 0.3, "width": 0.001}
+    fixed = build_model("rig.tanks", effects=[entry])
+    fitted = build_model("rig.tanks", effects=[{**entry, "fit_level": True, "level_lower": 0.0, "level_upper": 0.6}])
+    H = fitted.parameters["H_over_h1"]
+    assert (H.value, H.lower, H.upper, H.vary) == (0.3, 0.0, 0.6, True) and H.unit == "m"
+
+    def dh1(model, h, p):
+        f = _f(model)
+        return float(np.asarray(f([h, 0.1], [0.0], model.parameters.with_values(p).values)[0]).ravel()[0])
+
+    assert dh1(fitted, 0.4, {"k_over_h1": 2.0}) == pytest.approx(dh1(fixed, 0.4, {"k_over_h1": 2.0}), rel=1e-12)
+    # H moved to 0.35: 0.4 is 0.05 above it
+    assert dh1(fitted, 0.4, {"k_over_h1": 2.0, "H_over_h1": 0.35}) - dh1(fitted, 0.4, {"k_over_h1": 0.0}) == \
+        pytest.approx(-2.0 * 0.05, rel=1e-6)
+    with pytest.raises(ModelError, match="level 0.3 is outside level_lower"):
+        build_model("rig.tanks", effects=[{**entry, "fit_level": True, "level_lower": 0.5}])
+    with pytest.raises(ModelError, match="fit_level must be true or false"):
+        build_model("rig.tanks", effects=[{**entry, "fit_level": "yes"}])
+    sat = build_model(plain, effects=[{"kind": "input.saturation", "role": "input", "input": "u", "level": 0.5,
+                                       "width": 0.001, "fit_level": True}])
+    gain = 35.15 / 95.0
+    assert sat.parameters["L_sat_u"].value == 0.5
+    assert _dv(sat, 2.0, {"kappa_sat_u": 1.0, "L_sat_u": 0.8}) == pytest.approx(0.8 * gain, rel=1e-4)
+
+
+def test_the_refit_frees_the_level_the_score_gridded():
+    """Library overflow and saturation declare the refinement; the refit entry carries it, the scored one not."""
+    from trms_id.effects import generic as g
+
+    for eff, key in ((g.overflow("h1"), "fit_level"), (g.input_saturation("u"), "exact")):
+        assert eff.refine.get(key) is True
+        assert key not in eff.spec({"level": 0.3}) and eff.spec({"level": 0.3}, refine=True)[key]
+        assert eff.spec({"level": 0.3}, refine=True)["level"] == 0.3
+
+
 def test_input_transforms_compose_in_list_order(plain):
     first_dz = build_model(plain, effects=[
         {"kind": "input.deadzone", "role": "input", "input": "u", "width": 0.001},

@@ -246,6 +246,9 @@ def error_record(case: Case, exc: BaseException) -> dict:
 
 # --- running ---------------------------------------------------------------------------------------------------
 
+TASKS_PER_WORKER = 20  # cases a worker process runs before the pool is replaced
+
+
 def _worker_init() -> None:
     # One BLAS/IPOPT thread per worker: the runner already uses one process per core.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -335,12 +338,15 @@ def run_cases(module: str, cases: Sequence[Case], cache_dir: Path, *, thresholds
             store(c, *_run_one(module, c))
     elif todo:
         ctx = multiprocessing.get_context("spawn")
-        # max_tasks_per_child bounds the memory a long run accumulates in CasADi/IPOPT caches.
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                 max_tasks_per_child=20) as pool:
-            futs = {pool.submit(_run_one, module, c): c for c in todo}
-            for f in as_completed(futs):
-                store(futs[f], *f.result())
+        # A fresh pool every TASKS_PER_WORKER cases per worker bounds the memory a long run accumulates in
+        # CasADi/IPOPT caches. (ProcessPoolExecutor's own max_tasks_per_child hung this run on Python 3.11 once
+        # every worker had reached its quota: 40 of 100 cases done with 2 workers, no process left.)
+        batch = workers * TASKS_PER_WORKER
+        for start in range(0, len(todo), batch):
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
+                futs = {pool.submit(_run_one, module, c): c for c in todo[start:start + batch]}
+                for f in as_completed(futs):
+                    store(futs[f], *f.result())
     return [records[c] for c in cases]
 
 

@@ -145,7 +145,7 @@ class Refit:
     def effect_estimates(self) -> list[dict]:
         if self.result is None:
             return []
-        return [e.to_dict() for e in self.result.estimates if e.name in self.candidate.parameters]
+        return [e.to_dict() for e in self.result.estimates if e.name in self.candidate.fitted]
 
     def to_dict(self) -> dict:
         return {"name": self.candidate.effect.name, "success": bool(self.result is not None and self.result.success),
@@ -193,9 +193,9 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     val_after = ev.score("validation", sigma)
     per_after = ev.per_experiment("validation", sigma)
     improved = sum(per_after.get(k, math.inf) < per_before[k] for k in per_before)
-    test, lr_adj = lr_test(baseline.evaluation, ev, sigma, len(candidate.parameters), n_tests, options)
+    test, lr_adj = lr_test(baseline.evaluation, ev, sigma, len(candidate.fitted), n_tests, options)
     lr, lr_p = test.stat, test.p
-    ok_params = params_admissible(res, candidate.parameters)
+    ok_params = params_admissible(res, candidate.fitted)
     q_after = total_q(outcome.tests)
     reasons = []
     if not res.success:

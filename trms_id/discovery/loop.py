@@ -424,7 +424,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             break
         accepted.append(chosen)
         accepted_at.append(it)
-        active.append(Addition(chosen.candidate.effect.name, chosen.candidate.entry(), chosen.candidate.parameters, it))
+        active.append(Addition(chosen.candidate.effect.name, chosen.candidate.entry(refine=True),
+                               chosen.candidate.fitted, it))
         base = Baseline(chosen.spec, chosen.model, chosen.result, chosen.evaluation, chosen.tests,
                         f"accepted {chosen.candidate.effect.name} (iteration {it})", sigma)
         # §1.8: re-test every earlier addition against the new model; drop the least significant failing one
@@ -488,12 +489,20 @@ def _refit_jobs(cands, base: Baseline, splits, est, sigma, options) -> list[tupl
     """(candidate, augmented spec, augmented model, refit job) of every candidate that builds."""
     out = []
     for c in cands:
-        aug_spec = base.spec.with_added(c.entry())
+        aug_spec = base.spec.with_added(c.entry(refine=True))
         try:
             aug = aug_spec.build()
         except ModelError as exc:  # pragma: no cover - every ranked candidate was built once already
             log.warning("candidate %s no longer builds: %s", c.effect.name, exc)
             continue
+        if c.effect.refine:
+            # Effect.refine may replace a scored parameter (a saturation share κ by its level L) or add one (an
+            # overflow level): the refined parameters are the free ones the refit's model has and the scored
+            # model has not.
+            scored = set(base.spec.with_added(c.entry()).build().parameters.names)
+            kept = [(n, v) for n, v in zip(c.parameters, c.estimate) if n in aug.parameters.names]
+            c = replace(c, parameters=tuple(n for n, _ in kept), estimate=tuple(v for _, v in kept),
+                        refined=tuple(q.name for q in aug.parameters if q.name not in scored and q.vary))
         P = start_parameters(aug.parameters, base.result.parameters, c.parameters, c.estimate)
         out.append((c, aug_spec, aug, FitJob(f"refit with {c.effect.name}", aug_spec, P, splits, est, sigma,
                                              options.lags)))

@@ -67,13 +67,20 @@ class Candidate:
     rank_score: int | None = None
     rank_force: int | None = None
     columns_scored: int = 1
+    refined: tuple[str, ...] = ()  # shape parameters the refit frees (Effect.refine), set by the refit
 
-    def entry(self) -> dict:
-        return self.effect.spec(self.shape)
+    @property
+    def fitted(self) -> tuple[str, ...]:
+        """Every parameter the effect adds in its refit: the scored ones and the refined shape parameters."""
+        return tuple(self.parameters) + tuple(self.refined)
+
+    def entry(self, refine: bool = False) -> dict:
+        return self.effect.spec(self.shape, refine=refine)
 
     def to_dict(self) -> dict:
         return {"name": self.effect.name, "title": self.effect.title, "decoy": self.effect.decoy,
                 "site": self.effect.site, "shape": dict(self.shape), "parameters": list(self.parameters),
+                "refined": list(self.refined),
                 "regression_estimate": list(self.estimate), "partial_r2": _finite(self.partial_r2),
                 "f_stat": _finite(self.f_stat), "p_value": _finite(self.p_value),
                 "admissible_sign": self.admissible_sign, "score": _finite(self.score),

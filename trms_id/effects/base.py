@@ -55,6 +55,11 @@ class Effect:
         identifies duplicates.
     acts_on : str
         ``equation`` (residual-force space sees it), ``input`` or ``output`` (only the output score does).
+    refine : mapping option -> value
+        Term options that turn a gridded shape option into a fitted parameter in the candidate's refit
+        (e.g. ``{"fit_level": True}`` for an overflow level): the grid point chosen by the score starts it,
+        and the refit moves it where the data put it, so a truth between two grid points is not left to a
+        second, wrong addition to mop up. Empty: the grid point is final.
     """
 
     name: str
@@ -71,6 +76,7 @@ class Effect:
     binds: tuple[str, str] | None = None
     key: str = ""
     acts_on: str = "equation"
+    refine: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if (self.site is None) == (not self.placement):
@@ -100,14 +106,15 @@ class Effect:
         keys = list(self.grid)
         return [dict(zip(keys, vals)) for vals in itertools.product(*(self.grid[k] for k in keys))]
 
-    def spec(self, shape: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    def spec(self, shape: Mapping[str, Any] | None = None, *, refine: bool = False) -> dict[str, Any]:
         """The entry that embeds the effect with the given shape options.
 
         A ``model.add`` entry (``at: <site>``) for a site-bound effect, a ``model.effects`` entry
         (``role: ...``) for a role-bound one; :meth:`ModelSpec.with_added
-        <trms_id.models.registry.ModelSpec.with_added>` puts either in its place.
+        <trms_id.models.registry.ModelSpec.with_added>` puts either in its place. ``refine``: with the
+        :attr:`refine` options (the shape options become fitted parameters, started at ``shape``).
         """
-        entry = {**dict(self.term), **dict(shape or {})}
+        entry = {**dict(self.term), **dict(shape or {}), **(dict(self.refine) if refine else {})}
         if self.site is not None:
             return {**entry, "at": self.site}
         return {**entry, **dict(self.placement)}
@@ -131,7 +138,7 @@ class Effect:
     def to_dict(self) -> dict:
         return {"name": self.name, "title": self.title, "description": self.description, "equation": self.equation,
                 "site": self.site, "where": self.where, "term": dict(self.term),
-                "grid": {k: list(v) for k, v in self.grid.items()}, "sign": self.sign,
+                "grid": {k: list(v) for k, v in self.grid.items()}, "refine": dict(self.refine), "sign": self.sign,
                 "partners": dict(self.partners), "decoy": self.decoy, "placement": dict(self.placement),
                 "binds": list(self.binds) if self.binds else None, "key": self.key, "acts_on": self.acts_on}
 

@@ -38,12 +38,13 @@ _FIELDS = ("name", "title", "description", "equation", "term", "placement", "bin
 
 
 def _make(*args: Any, acts_on: str = "equation", grid: dict | None = None, sign: str = "any",
-          partners: dict | None = None, decoy: bool = False, overrides: dict | None = None) -> Effect:
+          partners: dict | None = None, decoy: bool = False, overrides: dict | None = None,
+          refine: dict | None = None) -> Effect:
     """The generic Effect from its fields, then ``overrides`` (``site=`` makes the site-bound instance)."""
     base = dict(zip(_FIELDS, args))
     eff = Effect(base["name"], base["title"], base["description"], base["equation"], None, base["term"],
                  dict(grid or {}), sign, dict(partners or {}), decoy, base["placement"], base["binds"], base["key"],
-                 acts_on)
+                 acts_on, dict(refine or {}))
     over = dict(overrides or {})
     if over.get("site") is not None:
         # The site-bound instance: the system's site carries the units (a torque, not an acceleration), so
@@ -131,7 +132,10 @@ def overflow(storage: str, scales: SignalScales = _NO_SCALES, **overrides) -> Ef
                   "scale": float(f"{0.1 * k:.3g}")},
                  {"role": "storage", "state": storage}, ("storage", storage), "overflow",
                  # the level is unknown and a nominal fit without the overflow overshoots it: a wide grid
-                 grid={"level": _rel((0.3, 0.45, 0.6, 0.75, 0.9), h)}, sign="k ≥ 0 (outflow)", overrides=overrides)
+                 # to score, then the refit fits the level itself (a crest between grid points otherwise
+                 # leaves a residual that a second, wrong addition absorbs)
+                 grid={"level": _rel((0.3, 0.45, 0.6, 0.75, 0.9), h)}, sign="k ≥ 0 (outflow)", overrides=overrides,
+                 refine={"fit_level": True, "level_lower": 0.0, "level_upper": float(f"{1.5 * h:.3g}")})
 
 
 # --- inputs ---------------------------------------------------------------------------------------
@@ -174,7 +178,10 @@ def input_saturation(inp: str, scales: SignalScales = _NO_SCALES, partners: dict
     return _make(f"saturation@{inp}", f"saturation of input {inp}", "the response stops growing with large inputs",
                  f"{inp} → sat_L({inp})", {"kind": "input.saturation", "width": float(f"{0.01 * u:.3g}")},
                  {"role": "input", "input": inp}, ("input", inp), "saturation", acts_on="input",
-                 grid={"level": _rel((0.5, 0.7, 0.9), u)}, sign="κ ∈ [0, 1]", partners=partners, overrides=overrides)
+                 grid={"level": _rel((0.5, 0.7, 0.9), u)}, sign="κ ∈ [0, 1]", partners=partners, overrides=overrides,
+                 # the refit fits a hard clip at a free level L (started at the grid level) instead of a share
+                 # κ of saturation at a fixed level: a real limiter saturates fully (κ = 1 would sit on its bound)
+                 refine={"exact": True})
 
 
 def input_coupling(inp: str, state: str, role: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:

@@ -6,10 +6,15 @@ Family ``storage``; each reads the site's ``level`` signal h and adds an outflow
                                       a saturating store); sp = softplus, δ the smoothing width
 ``leak``:      −k·h                   a linear leak
 
-k ≥ 0 (1/s when the term enters dh/dt directly) is the one parameter, zero by default; H and δ are options.
+k ≥ 0 (1/s when the term enters dh/dt directly) is the parameter, zero by default; H and δ are options.
+With ``fit_level: true`` the level H is a parameter too (``H_over``, started at ``level``, within
+``level_lower``…``level_upper``): discover scores overflow on a grid of levels at k = 0, where H has no
+sensitivity, and then fits H in the refit.
 """
 
 from __future__ import annotations
+
+import math
 
 from ...errors import ModelError
 from ..base import ModelBuilder, Site, Term
@@ -23,21 +28,37 @@ class Overflow(Term):
     family, kind = "storage", "overflow"
     description = "overflow above a level"
     equation = "M = −k·δ·sp((h − H)/δ)"
-    options = {"level": 1.0, "width": 0.01, "k": 0.0, "upper": 1e3, "scale": 1.0}
+    options = {"level": 1.0, "width": 0.01, "k": 0.0, "upper": 1e3, "scale": 1.0, "fit_level": False,
+               "level_lower": None, "level_upper": None}
 
     def __init__(self, **options) -> None:
         super().__init__(**options)
         for key in ("width", "upper", "scale"):
             if not float(self.config[key]) > 0:
                 raise ModelError(f"term storage.overflow: option {key} must be positive")
+        if not isinstance(self.config["fit_level"], bool):
+            raise ModelError(f"term storage.overflow: option fit_level must be true or false, "
+                             f"got {self.config['fit_level']!r}")
+        lvl = float(self.config["level"])
+        lo = -math.inf if self.config["level_lower"] is None else float(self.config["level_lower"])
+        hi = math.inf if self.config["level_upper"] is None else float(self.config["level_upper"])
+        if not lo <= lvl <= hi:
+            raise ModelError(f"term storage.overflow: level {lvl:g} is outside level_lower…level_upper "
+                             f"[{lo:g}, {hi:g}]")
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("level")
         h = b[name]
         lvl, dl = float(self.config["level"]), float(self.config["width"])
+        if self.config["fit_level"]:
+            lo, hi = self.config["level_lower"], self.config["level_upper"]
+            lvl = b.parameter(site.param_name("H_over"), lvl, -math.inf if lo is None else float(lo),
+                              math.inf if hi is None else float(hi), unit=signal_unit(b, name),
+                              scale=max(abs(lvl), dl), description=f"overflow level of {name} ({site.name})")
         k = b.parameter(site.param_name("k_over"), float(self.config["k"]), 0.0, float(self.config["upper"]),
                         unit=ratio_unit(site.force_unit, signal_unit(b, name)), scale=float(self.config["scale"]),
-                        description=f"overflow rate above {name} = {lvl:g} ({site.name})")
+                        description=f"overflow rate above {name} = {float(self.config['level']):g}"
+                                    f"{' (start; fitted)' if self.config['fit_level'] else ''} ({site.name})")
         b.add(site.channel, -k * dl * softplus((h - lvl) / dl), f"storage.overflow@{site.name}")
 
 
