@@ -365,3 +365,20 @@ def test_an_unreachable_strength_is_capped_and_recorded_not_chased():
     spec, P, splits, est, info = generic.vessels_case(Case("generic", "vessels", "overflow", 10.0, 3))
     assert 2.0 < info["strength_realised"] < 5.0
     assert info["theta"] <= 100.0 * info["area"] / generic.DT_VESSELS * (1 + 1e-12)
+
+
+def test_run_cases_replaces_its_worker_pool_and_finishes_every_case(tmp_path, monkeypatch):
+    """More cases than the workers' quota (two workers, one case each per pool): every case finishes, each batch
+    in a fresh pool. ProcessPoolExecutor's max_tasks_per_child hung such a run once every worker had used its
+    quota."""
+    (tmp_path / "toy_suite.py").write_text(
+        "import os\n\ndef run(case):\n    return {'verdict': 'nothing_missing', 'pid': os.getpid()}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(harness, "TASKS_PER_WORKER", 1)
+    cases = [Case("toy", "fam", None, 0.0, seed) for seed in range(5)]
+    recs = harness.run_cases("toy_suite", cases, tmp_path / "cache", thresholds={}, fingerprint="f", workers=2)
+    assert [r["seed"] for r in recs] == list(range(5))
+    assert all(r["verdict"] == "nothing_missing" for r in recs)
+    # batches of workers × quota = 2 cases, each in a fresh pool: no process serves two batches
+    batches = [{r["pid"] for r in recs[i:i + 2]} for i in range(0, 5, 2)]
+    assert all(not (a & b) for i, a in enumerate(batches) for b in batches[i + 1:])
