@@ -329,11 +329,12 @@ def test_fitted_levels_of_overflow_and_saturation(plain):
         build_model("rig.tanks", effects=[{**entry, "fit_level": True, "level_lower": 0.5}])
     with pytest.raises(ModelError, match="fit_level must be true or false"):
         build_model("rig.tanks", effects=[{**entry, "fit_level": "yes"}])
+    # the refit's saturation (``exact``, what Effect.refine asks for): a hard clip at a fitted level started there
     sat = build_model(plain, effects=[{"kind": "input.saturation", "role": "input", "input": "u", "level": 0.5,
-                                       "width": 0.001, "fit_level": True}])
+                                       "width": 0.001, "exact": True}])
     gain = 35.15 / 95.0
-    assert sat.parameters["L_sat_u"].value == 0.5
-    assert _dv(sat, 2.0, {"kappa_sat_u": 1.0, "L_sat_u": 0.8}) == pytest.approx(0.8 * gain, rel=1e-4)
+    assert sat.parameters["u_sat_u"].value == 0.5
+    assert _dv(sat, 2.0, {"u_sat_u": 0.8}) == pytest.approx(0.8 * gain, rel=1e-4)
 
 
 def test_the_refit_frees_the_level_the_score_gridded():

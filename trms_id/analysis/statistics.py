@@ -126,13 +126,22 @@ def _burg(x: np.ndarray, max_order: int) -> tuple[list[np.ndarray], np.ndarray]:
     return coefs, np.asarray(var)
 
 
-def _ar_select(x: np.ndarray, order: int | None, max_order: int) -> np.ndarray:
-    """AR coefficients of the given order, or of the order minimising AIC = N·log σ̂²_p + 2p."""
+def _ar_select(x: np.ndarray, order: int | None, max_order: int | None) -> tuple[np.ndarray, float]:
+    """(AR coefficients, innovation variance) of the given order, or of the order minimising
+    AIC = N·log σ̂²_p + 2p up to ``max_order`` (default: the Schwert (1989) rule 12·(N/100)^{1/4}, ≤ N/10)."""
+    if max_order is None:
+        max_order = int(min(math.floor(12.0 * (x.size / 100.0) ** 0.25), x.size // 10))
     coefs, var = _burg(x, max_order if order is None else int(order))
     if order is not None:
-        return coefs[-1]
-    aic = x.size * np.log(np.maximum(var, 1e-300)) + 2.0 * np.arange(var.size)
-    return coefs[int(np.argmin(aic))]
+        return coefs[-1], float(var[-1])
+    i = int(np.argmin(x.size * np.log(np.maximum(var, 1e-300)) + 2.0 * np.arange(var.size)))
+    return coefs[i], float(var[i])
+
+
+def _lag_covariance(x: np.ndarray, p: int) -> np.ndarray:
+    """Γ̂_p: the p × p Toeplitz matrix of the sample autocovariances γ̂(0…p−1) of an already demeaned series."""
+    g = autocovariance(x, p - 1, demean=False)
+    return g[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
 
 
 @dataclass(frozen=True)
@@ -181,9 +190,7 @@ class LongRunVariance:
 
 def _prewhiten(x: np.ndarray, order: int | None, max_order: int | None, rule: str | int) -> LongRunVariance:
     n = x.size
-    if max_order is None:
-        max_order = int(min(math.floor(12.0 * (n / 100.0) ** 0.25), n // 10))  # Schwert (1989) rule
-    a = _ar_select(x, order, max_order)
+    a, _ = _ar_select(x, order, max_order)
     p = a.size
     u = lfilter(np.r_[1.0, -a], [1.0], x)[p:]
     # Andrews–Monahan: the AR filter takes the bulk of the colour; a Bartlett window on its innovations
@@ -193,10 +200,8 @@ def _prewhiten(x: np.ndarray, order: int | None, max_order: int | None, rule: st
     big_a = 1.0 - float(np.sum(a))
     relvar = _kernel_relvar(lag, u.size)
     if p:
-        g = autocovariance(x, p - 1, demean=False)
-        gamma = g[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
         try:
-            var_sum = float(np.mean(u ** 2)) * float(np.sum(np.linalg.solve(gamma, np.ones(p)))) / n
+            var_sum = float(np.mean(u ** 2)) * float(np.sum(np.linalg.solve(_lag_covariance(x, p), np.ones(p)))) / n
         except np.linalg.LinAlgError:
             var_sum = math.inf
         relvar += 4.0 * max(var_sum, 0.0) / big_a ** 2 if big_a > 0 else math.inf
@@ -397,14 +402,7 @@ def ar_spectrum_along(e: np.ndarray, d: np.ndarray, *, max_order: int | None = N
     x = x - x.mean()
     d = np.asarray(d, dtype=float).ravel()
     n = x.size
-    if max_order is None:
-        max_order = int(min(math.floor(12.0 * (n / 100.0) ** 0.25), n // 10))  # Schwert (1989) rule
-    coefs, var = _burg(x, max_order if order is None else int(order))
-    if order is None:
-        i = int(np.argmin(n * np.log(np.maximum(var, 1e-300)) + 2.0 * np.arange(var.size)))
-    else:
-        i = len(coefs) - 1
-    a, s2 = coefs[i], float(var[i])
+    a, s2 = _ar_select(x, order, max_order)
     p = a.size
     nfft = 1 << int(math.ceil(math.log2(8 * n)))
     om = 2.0 * math.pi * np.arange(nfft // 2 + 1) / nfft
@@ -422,10 +420,8 @@ def ar_spectrum_along(e: np.ndarray, d: np.ndarray, *, max_order: int | None = N
         # ∂S/∂a_i = 2σ²·Re(conj(A)·e^{−iωi})/|A|⁴
         ds = 2.0 * s2 * np.real(np.conj(big_a)[:, None] * phase) / (np.abs(big_a) ** 4)[:, None]
         grad = (w[:, None] * d2[:, None] * ds).sum(axis=0) / nfft / q
-        g = autocovariance(x, p - 1, demean=False)
-        gamma = g[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
         try:
-            relvar += float(grad @ np.linalg.solve(gamma, grad)) * s2 / n
+            relvar += float(grad @ np.linalg.solve(_lag_covariance(x, p), grad)) * s2 / n
         except np.linalg.LinAlgError:
             return q, 1.0, p
     return q, float(2.0 / relvar), p

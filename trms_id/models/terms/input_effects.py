@@ -144,31 +144,25 @@ class InputSaturation(InputTransform):
     family, kind = "input", "saturation"
     description = "smooth symmetric input saturation"
     equation = "u → u − κ·ε·[sp((u − L)/ε) − sp((−u − L)/ε)]"
-    options = {"level": 1.0, "width": 0.01, "exact": False, "value": 0.0, "fit_level": False}
+    options = {"level": 1.0, "width": 0.01, "exact": False, "value": 0.0}
 
     def __init__(self, **options) -> None:
         super().__init__(**options)
         self._check_positive("level", "width")
-        for key in ("exact", "fit_level"):
-            if not isinstance(self.config[key], bool):
-                raise ModelError(f"term input.saturation: option {key} must be true or false, "
-                                 f"got {self.config[key]!r}")
+        if not isinstance(self.config["exact"], bool):
+            raise ModelError(f"term input.saturation: option exact must be true or false, "
+                             f"got {self.config['exact']!r}")
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name, u = self._channel(b, site)
         lvl, eps = float(self.config["level"]), float(self.config["width"])
-        if self.config["fit_level"] and not self.config["exact"]:
-            # the share κ and the level L both fitted, L started at ``level`` (discover's refit of a gridded L)
-            lvl = b.parameter(site.param_name("L_sat"), lvl, lvl / 100, 100 * lvl, unit=b.unit(name), scale=lvl,
-                              description=f"level beyond which input {name} saturates")
         if self.config["exact"]:
             L = b.parameter(site.param_name("u_sat"), float(self.config["value"]) or lvl, lvl / 100, 100 * lvl,
                             unit=b.unit(name), scale=lvl, description=f"saturation level of input {name}")
             b.transform_input(name, u - eps * (softplus((u - L) / eps) - softplus((-u - L) / eps)))
             return
-        beyond = "±L_sat" if self.config["fit_level"] else f"±{lvl:g}"
         k = b.parameter(site.param_name("kappa_sat"), float(self.config["value"]), 0.0, 1.0, unit="-", scale=1.0,
-                        description=f"fraction of input {name} beyond {beyond} that saturation removes "
+                        description=f"fraction of input {name} beyond ±{lvl:g} that saturation removes "
                                     "(1 = full saturation)")
         b.transform_input(name, u - k * eps * (softplus((u - lvl) / eps) - softplus((-u - lvl) / eps)))
 

@@ -40,20 +40,21 @@ class Overflow(Term):
             raise ModelError(f"term storage.overflow: option fit_level must be true or false, "
                              f"got {self.config['fit_level']!r}")
         lvl = float(self.config["level"])
-        lo = -math.inf if self.config["level_lower"] is None else float(self.config["level_lower"])
-        hi = math.inf if self.config["level_upper"] is None else float(self.config["level_upper"])
+        lo, hi = self._level_bounds()
         if not lo <= lvl <= hi:
             raise ModelError(f"term storage.overflow: level {lvl:g} is outside level_lower…level_upper "
                              f"[{lo:g}, {hi:g}]")
+
+    def _level_bounds(self) -> tuple[float, float]:
+        lo, hi = self.config["level_lower"], self.config["level_upper"]
+        return (-math.inf if lo is None else float(lo)), (math.inf if hi is None else float(hi))
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name = site.signal("level")
         h = b[name]
         lvl, dl = float(self.config["level"]), float(self.config["width"])
         if self.config["fit_level"]:
-            lo, hi = self.config["level_lower"], self.config["level_upper"]
-            lvl = b.parameter(site.param_name("H_over"), lvl, -math.inf if lo is None else float(lo),
-                              math.inf if hi is None else float(hi), unit=signal_unit(b, name),
+            lvl = b.parameter(site.param_name("H_over"), lvl, *self._level_bounds(), unit=signal_unit(b, name),
                               scale=max(abs(lvl), dl), description=f"overflow level of {name} ({site.name})")
         k = b.parameter(site.param_name("k_over"), float(self.config["k"]), 0.0, float(self.config["upper"]),
                         unit=ratio_unit(site.force_unit, signal_unit(b, name)), scale=float(self.config["scale"]),
