@@ -697,3 +697,30 @@ def test_an_overflow_between_grid_levels_is_found_alone_with_its_level_fitted():
     fitted = res.accepted[0].result.parameters
     assert abs(fitted["H_over_h2"].value - 0.16) < 0.05 * 0.16
     assert abs(fitted["k_over_h2"].value - 0.02) < 0.1 * 0.02
+
+
+def test_a_refined_shape_parameter_needs_a_finite_interval_and_an_interior_value_not_an_interior_interval():
+    """The interval rule: an amplitude's 95 % interval must lie inside its bounds; a refined shape (a lag fitted
+    from its grid point upward) only needs a finite interval and an estimate inside its bounds, because its
+    bound is numerical (measured case: the mismatch suite's yaw delay, τ = 0.29 s with interval (0.2, 0.38)
+    clipped at the scored grid point 0.2 s)."""
+    from types import SimpleNamespace
+
+    from trms_id.discovery.acceptance import params_admissible
+    from trms_id.estimation.result import ParameterEstimate
+
+    def est(name, value, lower, upper, interval):
+        return ParameterEstimate(name, value, value, "-", lower, upper, None if interval is None else 1.0,
+                                 interval, False)
+
+    amp = est("kappa", 0.27, 0.0, 1.0, (0.21, 0.33))
+    tau = est("tau", 0.29, 0.2, 20.0, (0.2, 0.38))  # reaches its lower bound
+    res = SimpleNamespace(estimates=[amp, tau])
+    assert params_admissible(res, ["kappa"], ["tau"])
+    assert not params_admissible(res, ["kappa", "tau"])  # as an amplitude it would fail
+    at_bound = SimpleNamespace(estimates=[amp, est("tau", 0.2, 0.2, 20.0, (0.2, 0.3))])
+    assert not params_admissible(at_bound, ["kappa"], ["tau"])  # the shape ran to its bound
+    unknown = SimpleNamespace(estimates=[amp, est("tau", 0.29, 0.2, 20.0, None)])
+    assert not params_admissible(unknown, ["kappa"], ["tau"])  # not identifiable
+    weak = SimpleNamespace(estimates=[est("kappa", 0.05, 0.0, 1.0, (0.0, 0.11)), tau])
+    assert not params_admissible(weak, ["kappa"], ["tau"])  # the amplitude's interval reaches zero

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from trms_id.effects import LIBRARY
+from trms_id.errors import ModelError
 from trms_id.models.registry import build_model
 
 NOM = {"friction_yaw": "viscous"}
@@ -64,6 +65,30 @@ def test_thrust_lag_adds_a_state_and_vanishes_at_zero_lever():
     assert "F_lag_h" in m.state_names
     a1, _ = _yaw_acc(add, {"omega_t": 100.0}, values={"kappa_lag_h": 0.2})
     assert a1 < a0  # lagged thrust (state at 0) lags the positive thrust
+
+
+def test_thrust_lag_with_a_fitted_time_constant_only_lengthens_it():
+    """``fit_tau`` (the refit's T5): τ is a parameter started at the grid point, never below it, and at a value
+    τ' the right-hand side is the fixed term's at tau = τ'."""
+    add = {"kind": "delay.thrust_lag", "at": "yaw", "tau": 0.05}
+    x = {"omega_t": 100.0, "F_lag_h": 0.01}
+    _, m = _yaw_acc({**add, "fit_tau": True}, x)
+    tau = m.parameters["tau_lag_h"]
+    assert (tau.value, tau.lower, tau.upper, tau.vary) == (0.05, 0.05, 5.0, True)
+
+    def rates(entry, values):
+        m = build_model("trms.horizontal", terms=NOM, add=[entry])
+        xdot, _ = m.reduced_ode()
+        xs = np.zeros(m.nx)
+        for k, v in x.items():
+            xs[m.state_names.index(k)] = v
+        return np.asarray(ca.Function("f", [m.x, m.u, m.p], [xdot])(xs, [0.0], m.parameters.with_values(values).values)).ravel()
+
+    fitted = rates({**add, "fit_tau": True}, {"kappa_lag_h": 0.2, "tau_lag_h": 0.2})
+    fixed = rates({**add, "tau": 0.2}, {"kappa_lag_h": 0.2})
+    np.testing.assert_allclose(fitted, fixed, rtol=1e-12, atol=0)
+    with pytest.raises(ModelError, match="fit_tau must be true or false"):
+        build_model("trms.horizontal", terms=NOM, add=[{**add, "fit_tau": "yes"}])
 
 
 def test_every_trms_yaw_effect_builds_on_horizontal_model():
@@ -191,10 +216,10 @@ def test_grids_and_bounds_follow_the_data_scales(plain):
     lib = library_for(model, scales=sc)
     rms_v = float(np.sqrt(np.mean(x[:, 1] ** 2)))
     assert lib["coulomb@v"].grid["width"] == pytest.approx((0.003 * rms_v, 0.01 * rms_v, 0.03 * rms_v), rel=1e-2)
-    assert lib["delay@u"].grid["delay"] == pytest.approx((0.01, 0.02, 0.04, 0.08))  # 1, 2, 4, 8 samples
+    assert lib["delay@u"].grid["delay"] == pytest.approx((0.01, 0.03, 0.1, 0.3))  # 1, 3, 10, 30 samples
     assert lib["saturation@u"].grid["level"] == pytest.approx((1.0, 1.4, 1.8))  # fractions of the peak input
     unscaled = library_for(model)
-    assert unscaled["delay@u"].grid["delay"] == (0.02, 0.05, 0.1, 0.2)
+    assert unscaled["delay@u"].grid["delay"] == (0.02, 0.06, 0.2, 0.6)
     # without a state trajectory the velocity scale is the RMS of d(measured position)/dt
     from_y = signal_scales(model, t, u=np.full((t.size, 1), 2.0), y=x[:, :1])
     assert from_y.size("v") == pytest.approx(rms_v, rel=1e-3) and from_y.size("q") == pytest.approx(sc.size("q"))

@@ -277,6 +277,29 @@ def test_exact_lag_equals_the_interpolated_lag_at_its_grid_time_constant(plain):
     assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(a))
 
 
+def test_extended_delay_and_lag_interpolate_up_to_the_grid_point_and_are_exact_beyond(plain):
+    """``extend`` (the refit's delay and lag): below the grid point the scored interpolation, above it the Padé
+    delay (the lag) itself, continuous at the grid point; exact and extend together are refused."""
+    t = np.arange(0, 2, 0.002)
+    u = {"u": np.where(t > 0.2, 1.0, -0.5) + 0.3 * np.sin(2 * np.pi * 1.3 * t)}
+    for kind, opt, par in (("input.delay", "delay", "tau_d_u"), ("input.lag", "time_constant", "T_lag_u")):
+        entry = {"kind": kind, "role": "input", "input": "u", opt: 0.05}
+        ext = build_model(plain, effects=[{**entry, "extend": True}])
+        assert (ext.parameters[par].lower, ext.parameters[par].upper) == (0.0, 5.0)
+        mix = build_model(plain, effects=[entry])
+        for v in (0.02, 0.05):  # at and below the grid point: the interpolated form
+            a = simulate(ext, t, u, p={par: v}, integrator=RK4_2).y
+            b = simulate(mix, t, u, p={par: v}, integrator=RK4_2).y
+            assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b)), (kind, v)
+        exact = build_model(plain, effects=[{**entry, "exact": True}])
+        a = simulate(ext, t, u, p={par: 0.15}, integrator=RK4_2).y  # beyond it: the exact form at 0.15
+        b = simulate(exact, t, u, p={par: 0.15}, integrator=RK4_2).y
+        assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b)), kind
+        assert np.max(np.abs(a - simulate(ext, t, u, p={par: 0.05}, integrator=RK4_2).y)) > 1e-3  # it moved
+        with pytest.raises(ModelError, match="give exact or extend, not both"):
+            build_model(plain, effects=[{**entry, "exact": True, "extend": True}])
+
+
 def _dv(model, u, p, v=0.0):
     f = _f(model)
     x = np.zeros(model.nx)
@@ -345,6 +368,8 @@ def test_the_refit_frees_the_level_the_score_gridded():
         assert eff.refine.get(key) is True
         assert key not in eff.spec({"level": 0.3}) and eff.spec({"level": 0.3}, refine=True)[key]
         assert eff.spec({"level": 0.3}, refine=True)["level"] == 0.3
+    for eff, opt in ((g.input_delay("u"), "delay"), (g.input_lag("u"), "time_constant")):
+        assert "extend" not in eff.spec({opt: 0.1}) and eff.spec({opt: 0.1}, refine=True)["extend"] is True
 
 
 def test_input_transforms_compose_in_list_order(plain):

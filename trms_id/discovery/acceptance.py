@@ -167,16 +167,24 @@ def _finite(v) -> float | None:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
 
 
-def params_admissible(result, names: Sequence[str]) -> bool:
-    """"Not at a bound, finite CI": every 95 % interval lies strictly inside the parameter's bounds.
+def params_admissible(result, names: Sequence[str], shape: Sequence[str] = ()) -> bool:
+    """"Not at a bound, finite CI": every 95 % interval of ``names`` lies strictly inside the parameter's bounds;
+    every ``shape`` parameter (a gridded shape the refit frees, :attr:`Effect.refine`) has a finite interval and
+    an estimate strictly inside its bounds.
 
+    A shape parameter's bounds are often numerical, not physical (a lag never shorter than the scored grid
+    point, so that the integration stays stable): its interval may reach them. Whether the effect is there at
+    all is the amplitude's interval and the likelihood-ratio test.
     (The estimator's own at_bound flag is relative to the bound *width*, which for a one-sided bound
     [0, 10] flags every small physical value.)"""
     ests = {e.name: e for e in result.estimates}
-    return all(n in ests and ests[n].interval95 is not None
-               and all(math.isfinite(v) for v in ests[n].interval95)
-               and ests[n].interval95[0] > ests[n].lower and ests[n].interval95[1] < ests[n].upper
-               for n in names)
+
+    def finite(n: str) -> bool:
+        return n in ests and ests[n].interval95 is not None and all(math.isfinite(v) for v in ests[n].interval95)
+
+    return (all(finite(n) and ests[n].interval95[0] > ests[n].lower and ests[n].interval95[1] < ests[n].upper
+                for n in names)
+            and all(finite(n) and ests[n].lower < ests[n].value < ests[n].upper for n in shape))
 
 
 def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baseline: Baseline,
@@ -195,7 +203,7 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     improved = sum(per_after.get(k, math.inf) < per_before[k] for k in per_before)
     test, lr_adj = lr_test(baseline.evaluation, ev, sigma, len(candidate.fitted), n_tests, options)
     lr, lr_p = test.stat, test.p
-    ok_params = params_admissible(res, candidate.fitted)
+    ok_params = params_admissible(res, candidate.parameters, candidate.refined)
     q_after = total_q(outcome.tests)
     reasons = []
     if not res.success:

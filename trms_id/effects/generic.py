@@ -140,8 +140,10 @@ def overflow(storage: str, scales: SignalScales = _NO_SCALES, **overrides) -> Ef
 
 # --- inputs ---------------------------------------------------------------------------------------
 
-def _time_grid(scales: SignalScales, fallback=(0.02, 0.05, 0.1, 0.2)) -> tuple[float, ...]:
-    return _rel((1, 2, 4, 8), scales.dt) if scales.dt else tuple(fallback)
+def _time_grid(scales: SignalScales, fallback=(0.02, 0.06, 0.2, 0.6)) -> tuple[float, ...]:
+    # One to thirty samples in steps of about 3: the score only has to pick the basin (the refit fits the
+    # time itself, ``refine``), and an actuator delay or lag can be many samples long at a high sample rate.
+    return _rel((1, 3, 10, 30), scales.dt) if scales.dt else tuple(fallback)
 
 
 def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
@@ -150,7 +152,10 @@ def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Eff
                  "residual–input cross-correlation peaking at the delay; to first order a lag",
                  f"{inp} → {inp}(t − τ_d)", {"kind": "input.delay"}, {"role": "input", "input": inp}, ("input", inp),
                  "delay", acts_on="input", grid={"delay": _time_grid(scales)}, sign="τ_d ∈ [0, τ] s",
-                 partners={f"lag@{inp}": FAST_STEPS}, overrides=overrides)
+                 partners={f"lag@{inp}": FAST_STEPS}, overrides=overrides,
+                 # the refit may go past the grid point (τ_d > τ is the Padé delay τ_d itself): a delay longer
+                 # than the chosen grid point is fitted, not left to a second, wrong addition
+                 refine={"extend": True})
 
 
 def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
@@ -158,7 +163,8 @@ def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effec
     return _make(f"lag@{inp}", f"first-order lag of input {inp}", "an actuator slower than modelled",
                  f"{inp} → ℓ, dℓ/dt = ({inp} − ℓ)/T", {"kind": "input.lag"}, {"role": "input", "input": inp},
                  ("input", inp), "lag", acts_on="input", grid={"time_constant": _time_grid(scales)},
-                 sign="T ∈ [0, T₀] s", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides)
+                 sign="T ∈ [0, T₀] s", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides,
+                 refine={"extend": True})
 
 
 def input_deadzone(inp: str, scales: SignalScales = _NO_SCALES, partners: dict | None = None, **overrides) -> Effect:

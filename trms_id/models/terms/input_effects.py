@@ -9,8 +9,12 @@ Each is written so that its parameter's default leaves the model unchanged and t
 ``delay``:       u → u + (τ_d/τ)·(P_τ(u) − u)     P_τ: Padé approximant (order 1 or 2) of a delay τ;
                  τ_d ∈ [0, τ] interpolates between no delay and the full delay τ; to first order in s it is
                  a delay τ_d. With ``exact: true`` τ_d is the Padé delay itself (τ_d ∈ [τ/100, 100·τ]).
+                 With ``extend: true`` τ_d ∈ [0, 100·τ]: interpolated up to τ, the Padé delay τ_d itself
+                 beyond (continuous at τ; the Padé poles never get faster than at τ, so an explicit
+                 integrator that was stable on the grid point stays stable).
 ``lag``:         u → u + (T/T₀)·(ℓ − u),  dℓ/dt = (u − ℓ)/T₀; T = T₀ is a first-order lag T₀, smaller T
                  a lead-lag with the same first-order delay. ``exact: true``: dℓ/dt = (u − ℓ)/T, u → ℓ.
+                 ``extend: true``: T ∈ [0, 100·T₀], interpolated up to T₀ and the lag T itself beyond.
 ``deadzone``:    u → ε·sp((u − δ)/ε) − ε·sp((−u − δ)/ε)   (sp = softplus; δ = 0 is exactly u)
 ``saturation``:  u → u − κ·ε·[sp((u − L)/ε) − sp((−u − L)/ε)],  κ ∈ [0, 1]: κ = 1 clips smoothly to ±L.
                  ``exact: true``: κ = 1 and the level L is the parameter.
@@ -47,18 +51,27 @@ class InputTransform(Term):
         return name, b.current_input(name)
 
 
+def _check_modes(term: Term) -> None:
+    for key in ("exact", "extend"):
+        if not isinstance(term.config[key], bool):
+            raise ModelError(f"term input.{term.kind}: option {key} must be true or false, got {term.config[key]!r}")
+    if term.config["exact"] and term.config["extend"]:
+        raise ModelError(f"term input.{term.kind}: give exact or extend, not both")
+
+
 @register
 class InputDelay(InputTransform):
     family, kind = "input", "delay"
     description = "input transport delay (Padé approximant)"
     equation = "u → u + (τ_d/τ)·(P_τ(u) − u)"
-    options = {"delay": 0.05, "order": 2, "exact": False, "value": 0.0}
+    options = {"delay": 0.05, "order": 2, "exact": False, "extend": False, "value": 0.0}
 
     def __init__(self, **options) -> None:
         super().__init__(**options)
         self._check_positive("delay")
         if self.config["order"] not in (1, 2):
             raise ModelError("term input.delay: option order must be 1 or 2 (Padé order)")
+        _check_modes(self)
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name, u = self._channel(b, site)
@@ -68,6 +81,12 @@ class InputDelay(InputTransform):
             d = b.parameter(site.param_name("tau_d"), float(self.config["value"]) or tau, tau / 100, 100 * tau,
                             unit="s", scale=tau, description=f"input delay of {name} (Padé order {self.config['order']})")
             b.transform_input(name, self._pade(b, site, u, d, unit))
+            return
+        if self.config["extend"]:
+            d = b.parameter(site.param_name("tau_d"), float(self.config["value"]), 0.0, 100 * tau, unit="s",
+                            scale=tau, description=f"input delay of {name}: interpolated on a Padé delay of "
+                                                   f"{tau:g} s below it, the Padé delay itself above")
+            b.transform_input(name, u + ca.fmin(d, tau) / tau * (self._pade(b, site, u, ca.fmax(d, tau), unit) - u))
             return
         d = b.parameter(site.param_name("tau_d"), float(self.config["value"]), 0.0, tau, unit="s", scale=tau,
                         description=f"input delay of {name}, interpolated on a Padé delay of {tau:g} s "
@@ -95,11 +114,12 @@ class InputLag(InputTransform):
     family, kind = "input", "lag"
     description = "first-order input lag"
     equation = "u → u + (T/T₀)·(ℓ − u),  dℓ/dt = (u − ℓ)/T₀"
-    options = {"time_constant": 0.05, "exact": False, "value": 0.0}
+    options = {"time_constant": 0.05, "exact": False, "extend": False, "value": 0.0}
 
     def __init__(self, **options) -> None:
         super().__init__(**options)
         self._check_positive("time_constant")
+        _check_modes(self)
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name, u = self._channel(b, site)
@@ -111,6 +131,13 @@ class InputLag(InputTransform):
                             unit="s", scale=t0, description=f"time constant of the input lag of {name}")
             b.derivative(sn, (u - lag) / T)
             b.transform_input(name, lag)
+            return
+        if self.config["extend"]:
+            T = b.parameter(site.param_name("T_lag"), float(self.config["value"]), 0.0, 100 * t0, unit="s",
+                            scale=t0, description=f"input lag of {name}: interpolated on a lag of {t0:g} s below "
+                                                  "it, the lag itself above")
+            b.derivative(sn, (u - lag) / ca.fmax(T, t0))
+            b.transform_input(name, u + ca.fmin(T, t0) / t0 * (lag - u))
             return
         b.derivative(sn, (u - lag) / t0)
         T = b.parameter(site.param_name("T_lag"), float(self.config["value"]), 0.0, t0, unit="s", scale=t0,
