@@ -71,12 +71,7 @@ ALL_CASES = CASES + (CI_CASE,)
 
 #: cases of CASES whose committed result is pending, with why (stated in the write-up; the test requires the reason
 #: there and a committed result for every other case). Run them with regenerate.py --only measured --cases NAME.
-PENDING = {
-    "heli2dof_viscous": "one discover run takes ≈ 1 h on the shared 2-core machine; the last run (2026-12-17, code of "
-                        "this commit's discovery loop) ended `nominal_failed`: the viscous-only nominal fit stopped at "
-                        "its iteration limit (cost 1.3e7, training pitch MSE 0.53 rad²) from the configured start, "
-                        "its continuation and its multistart",
-}
+PENDING: dict[str, str] = {}
 
 
 def case_by_name(name: str) -> MeasuredCase:
