@@ -35,8 +35,11 @@ def _trms(axis: str) -> list[Effect]:
                "residual–input cross-correlation peaking at the delay; to first order a motor-lag error",
                "M = κ·cos α_v·(F_d − F), dF_d/dt = (F − F_d)/τ_d", axis,
                {"kind": "delay.thrust_lag", "thrust": thrust, "projection": "cos_pitch" if axis == "yaw" else "none"},
-               grid={"tau": (0.02, 0.06, 0.2, 0.6)}, sign="κ ∈ [0, 1] m",
-               partners={}, binds=on_rate, key="thrust_delay", refine={"fit_tau": True}),
+               # no refinement: fitting τ_d beside the lever κ (delay.thrust_lag fit_tau) trades one against
+               # the other (only κ·τ_d shows at first order), so κ's interval reached 0 on short delays, and a
+               # long fitted lag on the pitch rotor absorbed model mismatch on a null (mismatch suite, seeds 0–7)
+               grid={"tau": (0.02, 0.05, 0.1, 0.2)}, sign="κ ∈ [0, 1] m",
+               partners={}, binds=on_rate, key="thrust_delay"),
         Effect(f"T6{tag}", f"asymmetric thrust ({axis} rotor reverse weaker)",
                "present only while the rotor reverses; confusable with Coulomb friction",
                "M = −κ_n·cos α_v·ω·|ω|·[ω < 0]", axis, {"kind": "thrust_asymmetry.reverse", "speed": speed},
