@@ -39,9 +39,6 @@ class ThrustLag(Term):
             raise ModelError("term delay.thrust_lag: option tau must be positive (s)")
         if self.config["projection"] not in PROJECTIONS:
             raise ModelError(f"term delay.thrust_lag: option projection must be one of {', '.join(PROJECTIONS)}")
-        if not isinstance(self.config["fit_tau"], bool):
-            raise ModelError(f"term delay.thrust_lag: option fit_tau must be true or false, "
-                             f"got {self.config['fit_tau']!r}")
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         f = b[site.signal(self.config["thrust"])]

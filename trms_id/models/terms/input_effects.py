@@ -52,9 +52,7 @@ class InputTransform(Term):
 
 
 def _check_modes(term: Term) -> None:
-    for key in ("exact", "extend"):
-        if not isinstance(term.config[key], bool):
-            raise ModelError(f"term input.{term.kind}: option {key} must be true or false, got {term.config[key]!r}")
+    # (Term checks that both are booleans: their defaults are.)
     if term.config["exact"] and term.config["extend"]:
         raise ModelError(f"term input.{term.kind}: give exact or extend, not both")
 
@@ -176,9 +174,6 @@ class InputSaturation(InputTransform):
     def __init__(self, **options) -> None:
         super().__init__(**options)
         self._check_positive("level", "width")
-        if not isinstance(self.config["exact"], bool):
-            raise ModelError(f"term input.saturation: option exact must be true or false, "
-                             f"got {self.config['exact']!r}")
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         name, u = self._channel(b, site)

@@ -36,9 +36,6 @@ class Overflow(Term):
         for key in ("width", "upper", "scale"):
             if not float(self.config[key]) > 0:
                 raise ModelError(f"term storage.overflow: option {key} must be positive")
-        if not isinstance(self.config["fit_level"], bool):
-            raise ModelError(f"term storage.overflow: option fit_level must be true or false, "
-                             f"got {self.config['fit_level']!r}")
         lvl = float(self.config["level"])
         lo, hi = self._level_bounds()
         if not lo <= lvl <= hi:
