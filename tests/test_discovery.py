@@ -699,11 +699,10 @@ def test_an_overflow_between_grid_levels_is_found_alone_with_its_level_fitted():
     assert abs(fitted["k_over_h2"].value - 0.02) < 0.1 * 0.02
 
 
-def test_a_refined_shape_parameter_needs_a_finite_interval_and_an_interior_value_not_an_interior_interval():
-    """The interval rule: an amplitude's 95 % interval must lie inside its bounds; a refined shape (a lag fitted
-    from its grid point upward) only needs a finite interval and an estimate inside its bounds, because its
-    bound is numerical (measured case: the mismatch suite's yaw delay, τ = 0.29 s with interval (0.2, 0.38)
-    clipped at the scored grid point 0.2 s)."""
+def test_a_refined_shape_parameter_is_held_to_the_amplitudes_interval_rule():
+    """The interval rule: every parameter the refit adds, a refined shape (an overflow level) as well as an
+    amplitude, needs its whole 95 % interval strictly inside its bounds. A looser rule for refined shapes
+    (finite interval, interior estimate) let a poorly pinned overflow level pass beside a level offset."""
     from types import SimpleNamespace
 
     from trms_id.discovery.acceptance import params_admissible
@@ -713,14 +712,16 @@ def test_a_refined_shape_parameter_needs_a_finite_interval_and_an_interior_value
         return ParameterEstimate(name, value, value, "-", lower, upper, None if interval is None else 1.0,
                                  interval, False)
 
-    amp = est("kappa", 0.27, 0.0, 1.0, (0.21, 0.33))
-    tau = est("tau", 0.29, 0.2, 20.0, (0.2, 0.38))  # reaches its lower bound
-    res = SimpleNamespace(estimates=[amp, tau])
-    assert params_admissible(res, ["kappa"], ["tau"])
-    assert not params_admissible(res, ["kappa", "tau"])  # as an amplitude it would fail
-    at_bound = SimpleNamespace(estimates=[amp, est("tau", 0.2, 0.2, 20.0, (0.2, 0.3))])
-    assert not params_admissible(at_bound, ["kappa"], ["tau"])  # the shape ran to its bound
-    unknown = SimpleNamespace(estimates=[amp, est("tau", 0.29, 0.2, 20.0, None)])
-    assert not params_admissible(unknown, ["kappa"], ["tau"])  # not identifiable
-    weak = SimpleNamespace(estimates=[est("kappa", 0.05, 0.0, 1.0, (0.0, 0.11)), tau])
-    assert not params_admissible(weak, ["kappa"], ["tau"])  # the amplitude's interval reaches zero
+    amp = est("k_over", 0.27, 0.0, 1.0, (0.21, 0.33))
+    level = est("H_over", 0.29, 0.0, 0.45, (0.2, 0.38))
+    assert params_admissible(SimpleNamespace(estimates=[amp, level]), ["k_over", "H_over"])
+    loose = SimpleNamespace(estimates=[amp, est("H_over", 0.29, 0.0, 0.45, (0.12, 0.45))])
+    assert not params_admissible(loose, ["k_over", "H_over"])  # the level's interval reaches its upper bound
+    assert params_admissible(loose, ["k_over"])  # only the named parameters are checked
+    unknown = SimpleNamespace(estimates=[amp, est("H_over", 0.29, 0.0, 0.45, None)])
+    assert not params_admissible(unknown, ["k_over", "H_over"])  # not identifiable
+    infinite = SimpleNamespace(estimates=[amp, est("H_over", 0.29, 0.0, 0.45, (float("-inf"), 0.3))])
+    assert not params_admissible(infinite, ["k_over", "H_over"])
+    weak = SimpleNamespace(estimates=[est("k_over", 0.05, 0.0, 1.0, (0.0, 0.11)), level])
+    assert not params_admissible(weak, ["k_over", "H_over"])  # the amplitude's interval reaches zero
+    assert not params_admissible(SimpleNamespace(estimates=[amp]), ["k_over", "H_over"])  # missing estimate

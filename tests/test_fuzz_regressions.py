@@ -26,7 +26,7 @@ from trms_id.cli import main
 from trms_id.config import MAX_YAML_NODES, load_config, parse_config
 from trms_id.data import write_dataset
 from trms_id.data.synthetic import make_synthetic
-from trms_id.errors import ConfigError, DataError, Terminated
+from trms_id.errors import ConfigError, DataError, ModelError, Terminated
 from trms_id.estimation import EstimationOptions, EstimationProblem, Experiment, free_run
 from trms_id.estimation.options import linear_solver_available
 from trms_id.models.registry import build_model
@@ -143,13 +143,25 @@ def _raise_in(monkeypatch, target: str, exc: BaseException) -> None:
     monkeypatch.setattr(target, boom)
 
 
+def _wrapped_interrupt() -> SystemError:
+    """What a SIGINT inside CasADi's ``DM.__array__`` raises: a SystemError whose context is the interrupt."""
+    try:
+        try:
+            raise KeyboardInterrupt()
+        except KeyboardInterrupt:
+            raise SystemError("<method '__array__' of 'DM' objects> returned a result with an exception set")
+    except SystemError as exc:
+        return exc
+
+
 @pytest.mark.parametrize("where, exc, code, status, text", [
     ("trms_id.estimation.EstimationProblem.solve", KeyboardInterrupt(), 130, "interrupted", "SIGINT"),
     ("trms_id.estimation.EstimationProblem.solve", Terminated(), 143, "interrupted", "SIGTERM"),
+    ("trms_id.estimation.EstimationProblem.solve", _wrapped_interrupt(), 130, "interrupted", "SIGINT"),
     ("trms_id.pipeline.fitting.evaluate", DataError("held-out data broke"), 2, "error", "held-out data broke"),
     ("trms_id.reporting.fit_report.write_fit_outputs", OSError(28, "No space left on device"), None, "error",
      "No space left"),
-], ids=["sigint", "sigterm", "trms-id-error-after-solve", "os-error-writing-outputs"])
+], ids=["sigint", "sigterm", "sigint-inside-casadi", "trms-id-error-after-solve", "os-error-writing-outputs"])
 def test_every_way_out_of_a_fit_leaves_a_final_status(ws, tmp_path, capsys, monkeypatch, where, exc, code,
                                                         status, text):
     _raise_in(monkeypatch, where, exc)
@@ -541,3 +553,10 @@ def test_synthetic_data_is_never_labelled_measured():
     assert data_label(ds.meta) == "synthetic data"
     assert data_label({"kind": "measured", "dataset": "emps_training"}) == "measured"
     assert data_label({}) == "data"
+
+
+@pytest.mark.parametrize("kind", ["linear", "polynomial"])
+def test_cable_offset_option_must_be_a_boolean(kind):
+    # checked by Term against the default's type (the cable terms no longer repeat the check)
+    with pytest.raises(ModelError, match="offset must be true or false"):
+        build_model("trms.horizontal", terms={"cable": {"kind": kind, "offset": "yes"}})

@@ -30,3 +30,23 @@ def reraise_pending() -> None:
 def clear() -> None:
     global _pending
     _pending = None
+
+
+def interrupt_behind(exc: BaseException) -> BaseException | None:
+    """The interrupt that ``exc`` stands for, or None.
+
+    ``exc`` itself when it is one; else a KeyboardInterrupt in its cause/context chain — a signal that
+    lands inside a C extension's conversion (CasADi's ``DM.__array__``) surfaces as ``SystemError: …
+    returned a result with an exception set`` whose context is the KeyboardInterrupt; else, for such a
+    SystemError, the recorded interrupt."""
+    if isinstance(exc, KeyboardInterrupt):
+        return exc
+    seen, e = set(), exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        e = e.__cause__ or e.__context__
+    if isinstance(exc, SystemError) and _pending is not None:
+        return _pending
+    return None

@@ -123,6 +123,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_SIGINT
+    except SystemError as exc:  # a signal inside a C extension's conversion (see interrupts.interrupt_behind)
+        from .. import interrupts
+
+        ended = interrupts.interrupt_behind(exc)
+        if ended is None:
+            raise
+        print("terminated" if isinstance(ended, Terminated) else "interrupted", file=sys.stderr)
+        return EXIT_SIGTERM if isinstance(ended, Terminated) else EXIT_SIGINT
 
 
 @contextlib.contextmanager

@@ -167,24 +167,23 @@ def _finite(v) -> float | None:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
 
 
-def params_admissible(result, names: Sequence[str], shape: Sequence[str] = ()) -> bool:
-    """"Not at a bound, finite CI": every 95 % interval of ``names`` lies strictly inside the parameter's bounds;
-    every ``shape`` parameter (a gridded shape the refit frees, :attr:`Effect.refine`) has a finite interval and
-    an estimate strictly inside its bounds.
+def params_admissible(result, names: Sequence[str]) -> bool:
+    """"Not at a bound, finite CI": every 95 % interval of ``names`` lies strictly inside the parameter's bounds.
 
-    A shape parameter's bounds are often numerical, not physical (a lag never shorter than the scored grid
-    point, so that the integration stays stable): its interval may reach them. Whether the effect is there at
-    all is the amplitude's interval and the likelihood-ratio test.
+    The refined shape parameters (:attr:`Effect.refine`: an overflow level, a fitted lag) are held to the same
+    rule as the amplitudes. Their bounds are declared (an overflow level between 0 and 1.5 × the largest
+    level seen), and a looser rule for them (finite interval, interior estimate) let a poorly pinned overflow
+    level pass beside a level offset in the generic suite (vessels level offset correct 12 → 10 of 20 at s = 3).
     (The estimator's own at_bound flag is relative to the bound *width*, which for a one-sided bound
     [0, 10] flags every small physical value.)"""
     ests = {e.name: e for e in result.estimates}
 
-    def finite(n: str) -> bool:
-        return n in ests and ests[n].interval95 is not None and all(math.isfinite(v) for v in ests[n].interval95)
+    def inside(n: str) -> bool:
+        e = ests.get(n)
+        return (e is not None and e.interval95 is not None and all(math.isfinite(v) for v in e.interval95)
+                and e.interval95[0] > e.lower and e.interval95[1] < e.upper)
 
-    return (all(finite(n) and ests[n].interval95[0] > ests[n].lower and ests[n].interval95[1] < ests[n].upper
-                for n in names)
-            and all(finite(n) and ests[n].lower < ests[n].value < ests[n].upper for n in shape))
+    return all(inside(n) for n in names)
 
 
 def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baseline: Baseline,
@@ -203,7 +202,7 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     improved = sum(per_after.get(k, math.inf) < per_before[k] for k in per_before)
     test, lr_adj = lr_test(baseline.evaluation, ev, sigma, len(candidate.fitted), n_tests, options)
     lr, lr_p = test.stat, test.p
-    ok_params = params_admissible(res, candidate.parameters, candidate.refined)
+    ok_params = params_admissible(res, candidate.fitted)
     q_after = total_q(outcome.tests)
     reasons = []
     if not res.success:

@@ -15,6 +15,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 import yaml
 
+from .. import interrupts
 from ..errors import ConfigError, Terminated, TrmsIdError
 
 
@@ -158,11 +159,14 @@ def run_status(folder: Path, logger: str = "trms_id") -> Iterator[RunStatus]:
         try:
             yield st
         except BaseException as exc:
-            status, message = interrupt_status(exc)
+            ended = interrupts.interrupt_behind(exc) or exc
+            status, message = interrupt_status(ended)
             try:
                 write_status(folder, status, message, [*st.warnings, *collector.messages], **st.extra)
             except OSError as write_exc:  # the folder itself is gone or full: keep the original error
                 logging.getLogger(__name__).error("could not write the final status of %s: %s", folder, write_exc)
+            if ended is not exc:  # an interrupt wrapped by a C extension ends the run as the interrupt
+                raise ended from exc
             raise
         if st.status is None:
             write_status(folder, "error", "the run ended without a final status (a bug: please report it)",

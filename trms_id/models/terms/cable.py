@@ -41,11 +41,6 @@ def _offset(b: ModelBuilder, site: Site, angle: ca.SX, use: bool) -> ca.SX:
     return angle - a0
 
 
-def _check_bool(kind: str, key: str, value) -> None:
-    if not isinstance(value, bool):
-        raise ModelError(f"term cable.{kind}: option {key} must be true or false, got {value!r}")
-
-
 @register
 class LinearCable(Term):
     family, kind = "cable", "linear"
@@ -54,7 +49,6 @@ class LinearCable(Term):
     options = {"k": DEFAULT_STIFFNESS, "offset": False}
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
-        _check_bool(self.kind, "offset", self.config["offset"])
         x = _offset(b, site, b[site.signal("angle")], self.config["offset"])
         k = b.parameter(site.param_name("k"), float(self.config["k"]), -1.0, 1.0, unit="N·m/rad",
                         description=f"cable stiffness ({site.name})", source=_SOURCE, scale=DEFAULT_STIFFNESS)
@@ -73,7 +67,6 @@ class PolynomialCable(Term):
         deg = self.config["degree"]
         if isinstance(deg, bool) or not isinstance(deg, int) or deg < 1:
             raise ModelError(f"term cable.polynomial: option degree must be a positive integer, got {deg!r}")
-        _check_bool(self.kind, "offset", self.config["offset"])
 
     def apply(self, b: ModelBuilder, site: Site) -> None:
         x = _offset(b, site, b[site.signal("angle")], self.config["offset"])
