@@ -274,11 +274,23 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
             base["max_iter"] = int(spec["iteration_limit"])
         opts = prob["EstimationOptions"].from_mapping({**base, **(estimator_options or {})})
         if opts.compile:
-            # warm the compiled-function cache with an untimed fit of the first second (the interval
-            # functions depend on the model structure and interval length, not on the record length)
+            # Warm the compiled-function cache with an untimed fit of a short head of the record. The
+            # interval functions depend on the model structure and the interval *lengths*, not on the
+            # record length, so the head must be cut into intervals of the lengths the long record gets
+            # (max_nodes lengthens them: 51 samples and a 44-sample tail for 10⁶ samples) — a head of
+            # 1001 samples at the configured 10 left both to a cold compile inside the timed call.
             import dataclasses
-            short = [dataclasses.replace(e, t=e.t[:1001], u=e.u[:1001], y=e.y[:1001]) for e in prob["experiments"]]
-            estimate(prob["model"], short, prob["parameters"], dataclasses.replace(opts, max_iter=1))
+
+            from trms_id.estimation.options import effective_shooting_interval
+            total = sum(e.n for e in prob["experiments"])
+            length = effective_shooting_interval(opts, total)
+            short = []
+            for e in prob["experiments"]:
+                tail = e.n - (math.ceil(e.n / length) - 1) * length
+                k = 20 * length + (0 if tail == length else tail)
+                short.append(dataclasses.replace(e, t=e.t[:k], u=e.u[:k], y=e.y[:k]))
+            estimate(prob["model"], short, prob["parameters"],
+                     dataclasses.replace(opts, max_iter=1, shooting_interval=length))
             rss_data = _hwm_mb()
             t0 = time.perf_counter()
         res = estimate(prob["model"], prob["experiments"], prob["parameters"], opts)

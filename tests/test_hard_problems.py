@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from trms_id.data.synthetic import make_synthetic
-from trms_id.estimation import EstimationOptions, EstimationProblem, Experiment, estimate
+from trms_id.estimation import EstimationOptions, EstimationProblem, Experiment, estimate, free_run
 from trms_id.estimation.shooting import LeastSquaresNLP
 from trms_id.models.base import ModelBuilder
 
@@ -172,12 +172,30 @@ def test_compiled_interval_functions_reproduce_the_interpreted_fit(coulomb_data,
         fast = estimate(model, short, start, opts)
     assert any("compiling interval_gn_4" in r.message for r in caplog.records)
     assert list(tmp_path.glob("interval_gn_4_*.so"))
+    # the per-sample score sweep of the HAC covariance is compiled with them
+    assert plain.uncertainty_method == fast.uncertainty_method == "hac"
+    assert any("compiling score_step" in r.message for r in caplog.records)
     assert fast.iterations == plain.iterations
     for name in ("m", "fv", "fc"):
         assert fast.values[name] == pytest.approx(plain.values[name], rel=1e-10)
+        assert fast.stderr[name] == pytest.approx(plain.stderr[name], rel=1e-8)
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="trms_id.estimation.compiled"):
         again = estimate(model, short, start, opts)  # from the cache: nothing is compiled again
     assert not any("compiling" in r.message for r in caplog.records)
     assert again.cost == fast.cost
     assert math.isfinite(again.cost)
+
+
+@pytest.mark.parametrize("x0_free", ["none", "all"])
+def test_the_start_baseline_reuses_the_initial_simulation_and_equals_a_fresh_free_run(coulomb_data, x0_free):
+    # mse_start (the "no better than the starting model" baseline) comes from the free run build() already
+    # made for the node guesses; it must equal a free run of the starting model from the initial-state guess
+    model, exp = coulomb_data
+    exp = Experiment(exp.name, exp.t, exp.u, exp.y, exp.outputs, {"q": 0.02, "v": 0.0}, x0_free)
+    start = model.parameters.with_values({"m": 0.9, "fv": 2.2, "fc": 0.9})
+    res = estimate(model, exp, start, EstimationOptions(shooting_interval=4))
+    sim = free_run(model, exp, start, {"q": 0.02, "v": 0.0})
+    expected = float(np.mean((sim["q"] - exp.y[:, 0]) ** 2))
+    assert res.experiments[0].mse_start["q"] == expected
+    assert res.experiments[0].mse["q"] < expected  # the fit moved away from the start

@@ -112,17 +112,49 @@ def simulate(
     U, P, X0 = (input_matrix(model, t, np.zeros((t.size, model.nu)) if u is None else u),
                 parameter_vector(model, p), initial_state(model, x0))
     X, Zf, zfun, z_guess = _states(model, h, U, P, X0, integrator)
-    n = t.size
-    if zfun is not None:
-        # Consistent z at each sample with the input that holds from that sample on.
-        Z = _map_columns(model, "z", zfun, [X, U], P)
-    elif model.is_dae:
+    if zfun is None and model.is_dae:
         Z = np.vstack([np.asarray(z_guess)[None, :], Zf])
     else:
-        Z = np.zeros((n, 0))
+        Z = None
+    return _with_outputs(model, t, X, Z, U, P)
+
+
+def simulate_from_states(model: Model, t: np.ndarray, u, p: Mapping[str, float] | np.ndarray | None,
+                         X: np.ndarray) -> Simulation:
+    """:func:`simulate`'s result for states ``X`` (N, nx) already integrated with the same inputs and
+    parameters (e.g. by :func:`simulate_states`): only the algebraics and outputs are computed.
+
+    For ODEs and DAEs whose algebraics are explicit (``z(x, u, p)``); an implicit DAE needs the integrator's
+    own z and raises :class:`ModelError`."""
+    if model.is_dae and model.explicit_algebraics() is None:
+        raise ModelError(f"{model.name}: implicit algebraic equations; simulate() instead")
+    t, _ = _uniform_grid(t)
+    U = input_matrix(model, t, np.zeros((t.size, model.nu)) if u is None else u)
+    X = np.asarray(X, dtype=float)
+    if X.shape != (t.size, model.nx):
+        raise ModelError(f"simulate_from_states: states of shape {X.shape}, expected {(t.size, model.nx)}")
+    return _with_outputs(model, t, X, None, U, parameter_vector(model, p))
+
+
+def _with_outputs(model: Model, t: np.ndarray, X: np.ndarray, Z: np.ndarray | None, U: np.ndarray,
+                  P: np.ndarray) -> Simulation:
+    """The :class:`Simulation` of states ``X``: ``Z`` given (an implicit DAE's integrator z), else solved."""
+    n = t.size
+    if Z is None:
+        if model.is_dae:
+            # Consistent z at each sample with the input that holds from that sample on.
+            Z = _map_columns(model, "z", _z_function(model), [X, U], P)
+        else:
+            Z = np.zeros((n, 0))
     Y = _map_columns(model, "out", model.f_out, [X, Z, U], P) if model.ny else np.zeros((n, 0))
     return Simulation(model.name, t, X, Z, U, Y, model.state_names, model.algebraic_names,
                       model.input_names, model.output_names)
+
+
+def _z_function(model: Model) -> ca.Function:
+    """``z(x, u, p)`` of a DAE whose algebraics are explicit (cached on the model)."""
+    zsolve = model.explicit_algebraics()
+    return model._function("z_of_xup", lambda: ca.Function("z", [model.x, model.u, model.p], [zsolve]))
 
 
 def simulate_states(
@@ -157,9 +189,7 @@ def _states(model: Model, h: float, U: np.ndarray, P: np.ndarray, X0: np.ndarray
     """States at every sample, the integrator's z after each step, the z(x, u, p) function and z guess."""
     integrator = integrator or IntegratorOptions()
     step = transition(model, h, integrator)
-    zsolve = model.explicit_algebraics()
-    zfun = (model._function("z_of_xup", lambda: ca.Function("z", [model.x, model.u, model.p], [zsolve]))
-            if model.is_dae and zsolve is not None else None)
+    zfun = _z_function(model) if model.is_dae and model.explicit_algebraics() is not None else None
     z_guess = np.asarray(zfun(X0, U[0], P)).ravel() if zfun is not None else model.z0
     Xf, Zf = _accumulate(model, step, X0, z_guess, step_inputs(U, integrator.hold), P)
     return np.vstack([X0[None, :], Xf]), Zf, zfun, z_guess

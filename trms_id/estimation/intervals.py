@@ -191,12 +191,13 @@ class IntervalFunctions:
         key = ("nominal", length)
         if key not in self._cache:
             xs, th, U, Y, c, xf, e, _ = self._interval(length)
-            self._cache[key] = self._compiled(ca.Function(f"interval_{length}", [xs, th, U, Y, c],
+            self._cache[key] = self.compiled(ca.Function(f"interval_{length}", [xs, th, U, Y, c],
                                                           [xf, 0.5 * ca.sumsqr(e)], ["xs", "th", "U", "Y", "c"],
                                                           ["xf", "phi"]))
         return self._cache[key]
 
-    def _compiled(self, f: ca.Function) -> ca.Function:
+    def compiled(self, f: ca.Function) -> ca.Function:
+        """``f`` compiled to C when these functions are compiled (``compile``), else ``f`` itself."""
         if not self.compile:
             return f
         from .compiled import compile_function
@@ -226,7 +227,7 @@ class IntervalFunctions:
             H = ca.mtimes(je.T, je)
             g = ca.mtimes(je.T, e)
             hxx, hxt, htt = self._blocks(H)
-            self._cache[key] = self._compiled(ca.Function(
+            self._cache[key] = self.compiled(ca.Function(
                 f"interval_gn_{length}", [xs, th, U, Y, c],
                 [xf, A, hxx, hxt, htt, g[:nx], g[nx:], 0.5 * ca.sumsqr(e)],
                 ["xs", "th", "U", "Y", "c"], ["xf", "A", "Hxx", "Hxt", "Htt", "gx", "gt", "phi"]))
@@ -298,7 +299,7 @@ class IntervalFunctions:
             lag = sigma * 0.5 * ca.sumsqr(e) + ca.dot(lam, xf)
             H, _ = ca.hessian(lag, v)
             hxx, hxt, htt = self._blocks(ca.densify(H))
-            self._cache[key] = self._compiled(ca.Function(
+            self._cache[key] = self.compiled(ca.Function(
                 f"interval_hess_{length}", [xs, th, U, Y, lam, sigma, c], [hxx, hxt, htt],
                 ["xs", "th", "U", "Y", "lam", "sigma", "c"], ["Hxx", "Hxt", "Htt"]))
         return self._cache[key]

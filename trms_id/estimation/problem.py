@@ -17,7 +17,7 @@ from ..errors import EstimationError, ModelError
 from ..integrators import transition
 from ..models.base import Model
 from ..params import ParameterSet
-from ..simulation import simulate_states
+from ..simulation import simulate_from_states, simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
 from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best
@@ -243,15 +243,22 @@ class EstimationProblem:
                                                   max(1, self._interval // 2))
         return self._rate_cache[key]
 
-    def _trajectory(self, exp: Experiment, p_full: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """(N, nx) state guess: data where states are measured, else a simulation from the guess."""
-        m = self.model
+    def _simulated_states(self, exp: Experiment, p_full: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
+        """(N, nx) free run of the model from ``x0`` with ``p_full``, or None when it fails."""
         try:
-            X = simulate_states(m, exp.t, exp.u, p_full, x0, exp.integrator(self.options.integrator))
+            return simulate_states(self.model, exp.t, exp.u, p_full, x0, exp.integrator(self.options.integrator))
         except (ModelError, RuntimeError) as exc:
             log.info("initial simulation of %s failed (%s); nodes start at x0", exp.name, exc)
+            return None
+
+    def _trajectory(self, exp: Experiment, p_full: np.ndarray, x0: np.ndarray,
+                    simulated: np.ndarray | None = None) -> np.ndarray:
+        """(N, nx) state guess: data where states are measured, else a simulation from the guess
+        (``simulated``: that simulation, already run)."""
+        X = self._simulated_states(exp, p_full, x0) if simulated is None else simulated
+        if X is None:
             X = np.tile(x0, (exp.n, 1))
-        X = np.where(np.isfinite(X), X, x0[None, :])
+        X = np.where(np.isfinite(X), X, x0[None, :])  # a copy: ``simulated`` is kept as it is
         if self.options.init_nodes == "data":
             direct, rates = self._measured_states(exp)
             for i, j, a_, b_ in direct:
@@ -289,8 +296,12 @@ class EstimationProblem:
         self._weights_by_output = self._weights()
         self._x_lower, self._x_upper = resolve_state_bounds(m, opts.state_bounds)
         self._x0_guesses = [self._x0_guess(exp) for exp in self.experiments]
-        self._trajectories = [self._trajectory(exp, P.values, x0)
+        # The starting model's free runs: node guesses now, the "no better than the start" baseline of
+        # the analysis later (one simulation of a long record instead of two).
+        self._start_states = [self._simulated_states(exp, P.values, x0)
                               for exp, x0 in zip(self.experiments, self._x0_guesses)]
+        self._trajectories = [self._trajectory(exp, P.values, x0, X)
+                              for exp, x0, X in zip(self.experiments, self._x0_guesses, self._start_states)]
         allx = np.vstack(self._trajectories)
         rms = np.sqrt(np.mean(allx ** 2, axis=0))
         # Node states enter as x/x_scale with x_scale the RMS of the initial trajectory, so that
@@ -814,9 +825,14 @@ class EstimationProblem:
 
     def _start_free_run(self, exp: Experiment, e: int) -> np.ndarray | None:
         """(N, ny) free run of the starting model (initial parameters and initial-state guess), or None."""
+        m = self.model
+        X = self._start_states[e]
         try:
-            x0 = {st: float(v) for st, v in zip(self.model.state_names, self._x0_guesses[e])}
-            sim = free_run(self.model, exp, self.parameters, x0, self.options.integrator)
+            if X is not None and np.all(np.isfinite(X)) and not (m.is_dae and m.explicit_algebraics() is None):
+                sim = simulate_from_states(m, exp.t, exp.u, self.parameters, X)  # the states of build()
+            else:
+                x0 = {st: float(v) for st, v in zip(m.state_names, self._x0_guesses[e])}
+                sim = free_run(m, exp, self.parameters, x0, self.options.integrator)
             y = np.column_stack([sim[o] for o in exp.outputs])
         except Exception as exc:  # the start may not even simulate: then it is no baseline
             log.info("free run of the starting model on %s failed: %s", exp.name, exc)

@@ -68,7 +68,9 @@ def sample_scores(nlp: SingleShootingNLP, w: np.ndarray) -> list[np.ndarray]:
         free = nlp.free_index[e]
         key = (id(fns), free.size)
         if key not in cache:
-            cache[key] = _sweep(fns, free.size, free)
+            # compiled with the interval functions (``compile``): the sweep is one sequential pass over
+            # every sample, most of the covariance analysis of a long record
+            cache[key] = fns.compiled(_sweep(fns, free.size, free))
         step = cache[key]
         nx, nw = fns.nx, nlp.nth + free.size
         S0 = np.zeros((nx, nw))
