@@ -21,6 +21,7 @@ import math
 import os
 import platform
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -266,6 +267,7 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
     prob = build_problem(spec)
     rss_data = _hwm_mb()
     rec: dict = {"method": method, "status": "ok"}
+    fresh_cache = None
     t0 = time.perf_counter()
     if method == "trms_id":
         base = {"noise_sigma": prob["noise_sigma"], "integrator": {"substeps": int(spec["fit_substeps"])},
@@ -289,12 +291,21 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
                 tail = e.n - (math.ceil(e.n / length) - 1) * length
                 k = 20 * length + (0 if tail == length else tail)
                 short.append(dataclasses.replace(e, t=e.t[:k], u=e.u[:k], y=e.y[:k]))
+            # A fresh cache folder: the warm-up always compiles cold, so its time is what a user's first fit
+            # of this model structure pays on top of the timed call (reported beside it).
+            if opts.compile_cache is None:
+                fresh_cache = tempfile.mkdtemp(prefix="trms_id_jit_")
+                opts = dataclasses.replace(opts, compile_cache=fresh_cache)
+            t_warm = time.perf_counter()
             estimate(prob["model"], short, prob["parameters"],
                      dataclasses.replace(opts, max_iter=1, shooting_interval=length))
+            rec["wall_time_warmup"] = time.perf_counter() - t_warm
             rss_data = _hwm_mb()
             t0 = time.perf_counter()
         res = estimate(prob["model"], prob["experiments"], prob["parameters"], opts)
         call = time.perf_counter() - t0
+        if fresh_cache:
+            shutil.rmtree(fresh_cache, ignore_errors=True)
         values = {k: res.parameters[k].value for k in prob["free"]}
         rec.update(success=bool(res.success), message=res.message, iterations=int(res.iterations),
                    wall_time_init=float(res.wall_time_init), wall_time_build=float(res.wall_time_build),
@@ -504,7 +515,9 @@ def _targets(cases: dict, sw: dict) -> list[dict]:
         v = rec.get("wall_time_call") if okrun else None
         add("1×1000 s at 1 kHz (10⁶ samples): total time (estimate() call incl. analysis)",
             f"< {TARGETS['time_1m']:g} s", v, None if v is None else v < TARGETS["time_1m"],
-            "compiled intervals, cache warm")
+            "compiled intervals, cache warm" + (f"; the untimed warm-up that compiled them cold took "
+                                                f"{rec['wall_time_warmup']:.0f} s" if rec.get("wall_time_warmup")
+                                                else ""))
         v = rec.get("peak_rss_mb") if okrun else None
         add("1×1000 s at 1 kHz (10⁶ samples): peak memory", f"< {TARGETS['memory_1m_mb']:g} MB", v,
             None if v is None else v < TARGETS["memory_1m_mb"])
