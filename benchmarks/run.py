@@ -15,6 +15,7 @@ unlike ``tracemalloc``) belongs to that fit alone. Writes ``results.json`` and `
 from __future__ import annotations
 
 import argparse
+import atexit
 import datetime as _dt
 import json
 import math
@@ -267,7 +268,6 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
     prob = build_problem(spec)
     rss_data = _hwm_mb()
     rec: dict = {"method": method, "status": "ok"}
-    fresh_cache = None
     t0 = time.perf_counter()
     if method == "trms_id":
         base = {"noise_sigma": prob["noise_sigma"], "integrator": {"substeps": int(spec["fit_substeps"])},
@@ -284,17 +284,17 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
             import dataclasses
 
             from trms_id.estimation.options import effective_shooting_interval
-            total = sum(e.n for e in prob["experiments"])
-            length = effective_shooting_interval(opts, total)
+            from trms_id.estimation.shooting import interval_split
+            length = effective_shooting_interval(opts, sum(e.n for e in prob["experiments"]))
             short = []
             for e in prob["experiments"]:
-                tail = e.n - (math.ceil(e.n / length) - 1) * length
-                k = 20 * length + (0 if tail == length else tail)
+                k = 20 * length + interval_split(e.n, length)[3]  # 20 full intervals and the same tail
                 short.append(dataclasses.replace(e, t=e.t[:k], u=e.u[:k], y=e.y[:k]))
             # A fresh cache folder: the warm-up always compiles cold, so its time is what a user's first fit
             # of this model structure pays on top of the timed call (reported beside it).
             if opts.compile_cache is None:
                 fresh_cache = tempfile.mkdtemp(prefix="trms_id_jit_")
+                atexit.register(shutil.rmtree, fresh_cache, True)  # removed however the worker ends
                 opts = dataclasses.replace(opts, compile_cache=fresh_cache)
             t_warm = time.perf_counter()
             estimate(prob["model"], short, prob["parameters"],
@@ -304,8 +304,6 @@ def run_worker(spec: dict, method: str, estimator_options: dict | None = None,
             t0 = time.perf_counter()
         res = estimate(prob["model"], prob["experiments"], prob["parameters"], opts)
         call = time.perf_counter() - t0
-        if fresh_cache:
-            shutil.rmtree(fresh_cache, ignore_errors=True)
         values = {k: res.parameters[k].value for k in prob["free"]}
         rec.update(success=bool(res.success), message=res.message, iterations=int(res.iterations),
                    wall_time_init=float(res.wall_time_init), wall_time_build=float(res.wall_time_build),

@@ -33,6 +33,16 @@ log = logging.getLogger(__name__)
 _REDUCED = {"nominal": (1,), "gn": (4, 6, 7), "exact": (2,)}
 
 
+def interval_split(n: int, interval: int) -> tuple[int, int, int, int]:
+    """``(M, K, Kf, R)``: ``n`` samples cut into ``K`` intervals of ``M = min(interval, n)`` samples, ``Kf`` of
+    them full and a shorter last one of ``R`` samples (``R = 0`` when every interval is full). The interval
+    functions are built (and compiled) once per length, ``M`` and ``R``."""
+    m = min(interval, n)
+    k = math.ceil(n / m)
+    tail = n - (k - 1) * m
+    return (m, k, k, 0) if tail == m else (m, k, k - 1, tail)
+
+
 class ExperimentGrid:
     """One experiment cut into shooting intervals of ``M`` samples (the last one may be shorter).
 
@@ -45,11 +55,8 @@ class ExperimentGrid:
         self.fns = fns
         self.threads = threads
         n = exp.n
-        m = min(interval, n)
+        m, self.K, self.Kf, self.R = interval_split(n, interval)
         self.N, self.M = n, m
-        self.K = math.ceil(n / m)
-        tail = n - (self.K - 1) * m
-        self.Kf, self.R = (self.K, 0) if tail == m else (self.K - 1, tail)
         self.nx, self.nth, self.nv, self.ny = fns.nx, fns.nth, fns.nv, fns.ny
         self.n_res = n * fns.ny
         self.node_samples = np.arange(self.K) * m
