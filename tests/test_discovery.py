@@ -547,6 +547,37 @@ def test_ranking_combines_both_scores_and_refits_both_top_lists():
     assert [c.effect.name for c in first_d] == ["D1", "phys"]
 
 
+def test_the_final_order_puts_the_chosen_then_passing_refits_first_and_keeps_failed_refits_in_pre_refit_order():
+    """A refit that failed the rules is no evidence for the order: the candidate absorbing a structural mismatch
+    (lowest validation error, rules failed) stays at its pre-refit place behind every passing refit; passing
+    refits are ordered by validation error, the chosen one leads, and nothing is lost or duplicated."""
+    from trms_id.discovery.loop import _final_order
+
+    cands = [_cand(n, 100 - i, 0.01) for i, n in enumerate("ABCDEFG")]
+
+    def refit(name, val, passed, result=True):
+        return SimpleNamespace(candidate=SimpleNamespace(effect=SimpleNamespace(name=name)), val_after=val,
+                               passed_rules=passed, result=object() if result else None)
+
+    refits = [refit("A", 0.90, False), refit("B", 1.00, True), refit("D", 0.95, True), refit("E", 0.50, False),
+              refit("F", 0.10, True, result=False)]
+    names = [c.effect.name for c in _final_order(cands, refits)]
+    assert names == ["D", "B", "A", "C", "E", "F", "G"]
+    chosen = refits[1]
+    assert [c.effect.name for c in _final_order(cands, refits, chosen)] == ["B", "D", "A", "C", "E", "F", "G"]
+    assert [c.effect.name for c in _final_order(cands, [])] == list("ABCDEFG")
+
+
+def test_the_cli_refits_as_many_candidates_as_the_library_default():
+    """`trms-id discover --top-k` defaults to DiscoveryOptions.top_k (the CLI keeps a literal so that --help does
+    not import CasADi)."""
+    from trms_id.cli.main import _parser
+    from trms_id.discovery import DiscoveryOptions
+
+    args = _parser().parse_args(["discover", "config.yaml"])
+    assert args.top_k == DiscoveryOptions.top_k == 5
+
+
 def test_verdict_vocabulary_is_the_one_source():
     """Every verdict has a headline, a meaning and the exit code the README documents; unknown codes fail."""
     from trms_id.discovery.verdicts import VERDICTS, headline, plain, verdict

@@ -191,6 +191,9 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
         "rank_true_force": min((c.rank_force for c in cands if c.effect.name in correct_set
                                 and getattr(c, "rank_force", None) is not None), default=None),
         "ranking": names[:8], "candidates_scored": len(names),
+        # the first ranking's refits (validation score after, rules passed, adjusted LR p), so that a rule for
+        # ordering or choosing can be evaluated on committed records without rerunning the suite
+        "refits": _first_refits(res),
         "correct": bool(correct), "false_alarm": case.is_null and verdict in NAMED,
         "false_named": false_named, "named": len(found) if verdict == "found" else (1 if verdict == "ambiguous" else 0),
         "correct_names": sorted(correct_set), "ambiguous_ok": sorted(ambiguous_ok),
@@ -226,6 +229,17 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
         except (AttributeError, TypeError):
             pass
     return rec
+
+
+def _first_refits(res: Any) -> list[dict]:
+    """Compact rows of the first ranking's refits: name, validation score after, rules passed, adjusted LR p."""
+    it = getattr(res, "first_ranked_iteration", None)
+    rows = []
+    for r in (getattr(it, "refits", ()) or ()):
+        rows.append({"name": r.candidate.effect.name, "val_after": _finite(r.val_after),
+                     "passed_rules": bool(getattr(r, "passed_rules", False)),
+                     "lr_p_adjusted": _finite(getattr(r, "lr_p_adjusted", None))})
+    return rows
 
 
 def _finite(v: Any) -> float | None:

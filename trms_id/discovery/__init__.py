@@ -27,8 +27,9 @@ Changes for callers of the former ``trms_id.analysis.discovery`` (which still re
   effects, the model file's and the config's candidates: ``discover(..., candidates=...)``), sized from the data
   and the nominal fit's state trajectory; force equations come from :func:`trms_id.models.roles.roles`.
 * the LR test is :func:`trms_id.analysis.statistics.lr_test` with ``adjust`` over every column scored.
-* the candidates of an iteration end in the order of the evidence: refitted ones by their validation error
-  after the refit, then the rest by the better of their two pre-refit ranks (``rank_score``, ``rank_force``).
+* the candidates of an iteration end in the order of the evidence: the chosen one, the refits that passed every
+  rule by their validation error after the refit, then the rest (failed refits included) by the better of their
+  two pre-refit ranks (``rank_score``, ``rank_force``).
 * new options: ``max_refits``, ``refit_budget``, ``workers``, ``nominal_starts``, ``suspect_starts``,
   ``null_refit``, ``max_nominal_restarts``, ``whiteness_veto``; new result fields: ``steps``, ``nominal_routes``,
   ``at_bounds``, ``improvements``, ``rule_failures``, ``nominal_fit_time``, ``peak_memory_mb``, ``headline``,

@@ -409,7 +409,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             refits = [refused(r, f"not chosen: {sel.chosen.candidate.effect.name} explains the validation data "
                                  "better") if r.accepted and r is not sel.chosen else r for r in refits]
         chosen = next((r for r in refits if r.accepted), None)
-        cands = _final_order(cands, refits)
+        cands = _final_order(cands, refits, chosen)
         iterations.append(Iteration(it, det, tests, force, tuple(cands), tuple(refits), chosen, sel.ambiguous,
                                     sel.separating, time.perf_counter() - t_it, ranking=ranking,
                                     rule_failures=sel.rule_failures))
@@ -471,14 +471,22 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
                   detail)
 
 
-def _final_order(cands, refits: Sequence[Refit]) -> list:
-    """The ranking the iteration ends with: refitted candidates by their held-out validation error after the
-    refit (the strongest evidence the loop has; failed refits last among them), then the candidates that were
-    not refitted in combined pre-refit order. ``rank_score``/``rank_force`` keep the pre-refit evidence."""
-    val = {r.candidate.effect.name: (r.val_after if r.result is not None and math.isfinite(r.val_after)
-                                     else math.inf) for r in refits}
-    done = sorted([c for c in cands if c.effect.name in val], key=lambda c: val[c.effect.name])
-    return done + [c for c in cands if c.effect.name not in val]
+def _final_order(cands, refits: Sequence[Refit], chosen: Refit | None = None) -> list:
+    """The ranking the iteration ends with: the chosen candidate, then the refitted candidates that passed every
+    acceptance rule by their held-out validation error after the refit, then every other candidate (refitted or
+    not) in combined pre-refit order. ``rank_score``/``rank_force`` keep the pre-refit evidence.
+
+    Why not every refit by its validation error: on data whose generator differs from the model, a refit that
+    failed the rules is no evidence — a candidate absorbing the structural mismatch lowers validation by a few
+    per cent while the true effect's refit can land in a worse basin; ordering failed refits by validation put
+    the truth first in 48 of 80 two-rotor mismatch cases at s = 10, this rule in 56 (stop 22's study, in the
+    issue 13 note)."""
+    passed = sorted([r for r in refits if r.passed_rules and r.result is not None and math.isfinite(r.val_after)
+                     and r is not chosen], key=lambda r: r.val_after)
+    lead = ([chosen.candidate.effect.name] if chosen is not None else []) + [r.candidate.effect.name for r in passed]
+    by_name = {c.effect.name: c for c in cands}
+    head = [by_name[n] for n in dict.fromkeys(lead) if n in by_name]
+    return head + [c for c in cands if c.effect.name not in set(lead)]
 
 
 def _as_outcome(r: Refit) -> FitOutcome:

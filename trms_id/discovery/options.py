@@ -18,7 +18,9 @@ class DiscoveryOptions:
         Upper bound on accepted effects.
     top_k : int
         Candidates refitted from each ranking (output-space score, force-space partial R²) per iteration:
-        the refit set is the union of both top-k lists, in combined-rank order.
+        the refit set is the union of both top-k lists, in combined-rank order. Default 5: in the committed
+        two-rotor mismatch records (821c144) the truth was in the top 5 of either list in 77 / 74 of 80 cases
+        (s = 10 / 3) and in the top 3 in 72 / 57; a candidate never refitted can never be found.
     max_refits : int
         Upper bound on the refits of one iteration (the union above, the extra candidates refitted when the
         nominal has parameters at bounds, and those the time budget allows).
@@ -79,7 +81,7 @@ class DiscoveryOptions:
     """
 
     max_additions: int = 2
-    top_k: int = 3
+    top_k: int = 5
     max_refits: int = 8
     refit_budget: float = 2.0
     workers: int = 2

@@ -130,12 +130,18 @@ class DiscoveryResult:
         return first[0].effect.name if first else None
 
     @property
-    def first_ranking(self) -> tuple[Candidate, ...]:
-        """The candidates of the first ranked iteration (from the best nominal)."""
+    def first_ranked_iteration(self) -> Iteration | None:
+        """The first iteration that ranked candidates from the best nominal (not one superseded by a restart)."""
         for it in self.iterations:
             if it.candidates and not it.restarted:
-                return it.candidates
-        return self.iterations[0].candidates if self.iterations else ()
+                return it
+        return self.iterations[0] if self.iterations else None
+
+    @property
+    def first_ranking(self) -> tuple[Candidate, ...]:
+        """The candidates of the first ranked iteration (from the best nominal)."""
+        it = self.first_ranked_iteration
+        return it.candidates if it is not None else ()
 
     @property
     def headline(self) -> str:

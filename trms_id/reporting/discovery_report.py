@@ -157,8 +157,9 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
               "parameter and initial-state columns projected out; its p-value assumes white residuals and is for "
               "ranking only) and the force-space partial R² of the residual force, with each candidate's rank by each "
               "[in brackets]. The refit set is the union of both top lists (widened when nominal parameters sit at "
-              "bounds); refitted candidates are listed first, by their validation error after the refit (the "
-              "strongest evidence), then the others by the better of their two ranks.", "",
+              "bounds). The chosen candidate is listed first, then the refits that passed every acceptance rule by "
+              "their validation error after the refit, then every other candidate (refits that failed a rule "
+              "included) by the better of its two ranks.", "",
               "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | Δ val score | "
               "LR p (adj.) | accepted | confusable |",
               "|---|---|---|---|---|---|---|---|---|---|"]
