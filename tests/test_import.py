@@ -59,6 +59,18 @@ def test_units_table_covers_rig_logs():
         to_si("furlong", "x.unit")
 
 
+def test_temperatures_are_units_of_their_own_and_never_converted_by_a_factor():
+    """A thermal user model logs °C or K; the two differ by an offset, which a factor cannot convert, so a
+    canonical dataset keeps either and a conversion between them is refused with both names."""
+    from trms_id.data.dataset import si_unit_names
+    from trms_id.data.units import conversion_factor
+
+    assert to_si("°C") == ("degC", 1.0) and to_si("mK") == ("K", 1e-3)
+    assert {"K", "degC", "kg", "kg/s"} <= si_unit_names()
+    with pytest.raises(ConfigError, match="cannot convert 'degC' to 'K'"):
+        conversion_factor("degC", "K", "columns.temp.unit")
+
+
 # --- time grid -----------------------------------------------------------------------------------
 
 def test_resampling_holds_inputs_and_interpolates_outputs():

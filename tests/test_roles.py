@@ -361,15 +361,22 @@ def test_fitted_levels_of_overflow_and_saturation(plain):
 
 
 def test_the_refit_frees_the_level_the_score_gridded():
-    """Library overflow and saturation declare the refinement; the refit entry carries it, the scored one not."""
+    """Library overflow, saturation, delay and lag declare the refinement; the refit entry carries it, the scored
+    one not."""
     from trms_id.effects import generic as g
 
     for eff, key in ((g.overflow("h1"), "fit_level"), (g.input_saturation("u"), "exact")):
         assert eff.refine.get(key) is True
         assert key not in eff.spec({"level": 0.3}) and eff.spec({"level": 0.3}, refine=True)[key]
         assert eff.spec({"level": 0.3}, refine=True)["level"] == 0.3
-    for eff, opt in ((g.input_delay("u"), "delay"), (g.input_lag("u"), "time_constant")):
-        assert "extend" not in eff.spec({opt: 0.1}) and eff.spec({opt: 0.1}, refine=True)["extend"] is True
+    # a delay and a lag are refitted as themselves (the Padé delay τ_d, the lag T) above one sample, not as a
+    # blend of u and u at the scored grid point
+    from trms_id.effects import signal_scales
+    sc = signal_scales(build_model("rig.tanks"), np.arange(0.0, 10.0, 0.05))
+    for eff, opt in ((g.input_delay("u", sc), "delay"), (g.input_lag("u", sc), "time_constant")):
+        assert "extend" not in eff.spec({opt: 1.5}) and eff.spec({opt: 1.5})[opt] == 1.5
+        refit = eff.spec({opt: 1.5}, refine=True)
+        assert refit["extend"] is True and refit[opt] == pytest.approx(0.05)  # interpolated below one sample only
 
 
 def test_input_transforms_compose_in_list_order(plain):
@@ -589,3 +596,22 @@ def test_role_library_covers_unobserved_equations_and_mixed_outputs(tmp_path):
         eff = library_for(model, spec)[name]
         aug = spec.with_added(eff.spec(eff.shapes()[0])).build()
         assert set(aug.parameters.names) > set(model.parameters.names)
+
+
+# --- speeds without a position (issue 13 item 4: "Coulomb friction on any velocity") ------------------------
+
+def test_a_measured_speed_without_a_position_is_a_velocity_but_filters_and_hidden_rotor_speeds_are_not():
+    """A shaft speed in rad/s that an output measures owns an acceleration equation even though no position
+    state integrates it; a measured rate through a first-order bandwidth (fed by an input in its own unit) and
+    the TRMS rotor speeds that no output measures stay storages."""
+    r = roles(build_model(load_system_file(ROOT / "tests" / "models" / "dc_motor.py")))
+    assert [(s.state, s.kind, s.partner, s.source) for s in r.states] == [
+        ("i", "storage", None, "derived"), ("w", "velocity", None, "derived (unit)")]
+    assert [(f.state, f.kind, f.output) for f in r.force_equations] == [("i", "storage", "current"),
+                                                                         ("w", "velocity", "speed")]
+    assert {s.state for s in roles(build_model("gyro.output")).storages} == {f"rate_filt_{a}" for a in "xyz"}
+    assert {s.state for s in roles(build_model("trms.newton")).storages} == {"omega_m", "omega_t"}
+    from trms_id.models.roles import is_speed_unit
+    assert all(is_speed_unit(u) for u in ("rad/s", "m/s", "deg/s", "mm/s", "rpm", "rev/min"))
+    assert not any(is_speed_unit(u) for u in ("rad/s²", "m", "V/s", "A", "1/s", "N·m/s", "m³/s"))
+

@@ -1,7 +1,8 @@
 """Unit names the tool understands and their conversion to SI (multiplicative, no offsets).
 
 The table covers what rigs log: angles in deg or rev, rates in deg/s or rpm, duty cycles in %, voltages in
-mV, time stamps in ms or µs, accelerations in g, levels in cm, pressures in kPa or bar, flows in l/min.
+mV, time stamps in ms or µs, accelerations in g, levels in cm, pressures in kPa or bar, flows in l/min,
+temperatures in K or °C (not converted into each other: that needs an offset).
 Encoder counts have no fixed factor: :func:`count_conversion` turns them into an angle (or a length) given
 the encoder's stated resolution.
 """
@@ -45,6 +46,11 @@ _TO_SI: dict[str, tuple[str, float]] = {
     "m^3": ("m^3", 1.0), "l": ("m^3", 1e-3), "ml": ("m^3", 1e-6),
     "m^3/s": ("m^3/s", 1.0), "l/s": ("m^3/s", 1e-3), "l/min": ("m^3/s", 1e-3 / 60.0),
     "ml/s": ("m^3/s", 1e-6), "ml/min": ("m^3/s", 1e-6 / 60.0),
+    # temperature: kelvin, and degrees Celsius kept as their own unit (an offset, not a factor, separates
+    # them, and this table converts by factors only; thermal models are usually written in °C)
+    "K": ("K", 1.0), "mK": ("K", 1e-3), "degC": ("degC", 1.0), "°C": ("degC", 1.0),
+    # mass and mass flow
+    "kg": ("kg", 1.0), "kg/s": ("kg/s", 1.0), "kg/h": ("kg/s", 1.0 / 3600.0),
     # dimensionless
     "-": ("-", 1.0), "1": ("-", 1.0), "%": ("-", 1e-2), "permille": ("-", 1e-3), "ppm": ("-", 1e-6),
     # raw sensor units: no factor of their own (see count_conversion)

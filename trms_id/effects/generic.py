@@ -146,16 +146,28 @@ def _time_grid(scales: SignalScales, fallback=(0.02, 0.06, 0.2, 0.6)) -> tuple[f
     return _rel((1, 3, 10, 30), scales.dt) if scales.dt else tuple(fallback)
 
 
+def _refit_itself(option: str, scales: SignalScales) -> dict:
+    """Refit options of a delay or a lag: the delay τ_d (the lag T) itself wherever it lies, interpolated only
+    below the first grid point (one sample).
+
+    Scored at a grid point τ, the effect is a blend of u(t) and u delayed (lagged) by τ — a delay or lag only
+    at τ itself. Refitted in that form, a 50 ms delay between grid points lost to a lag and a 25 s lag read
+    25.9 s with an interval that excluded 25 s (user-model probes, stop 23). The Padé delay and the lag are
+    exact above one sample; below it they stay interpolated, because a Padé delay or lag much shorter than an
+    integrator step is too stiff for explicit RK4 (pole ≈ 3.5/τ_d) and a sub-sample delay is barely resolved.
+    """
+    return {"extend": True, option: _time_grid(scales)[0]}
+
+
 def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
     """Input transport delay (Padé, interpolated: τ_d ∈ [0, τ]); τ gridded in sample times (T5 family)."""
     return _make(f"delay@{inp}", f"input transport delay of {inp}",
                  "residual–input cross-correlation peaking at the delay; to first order a lag",
                  f"{inp} → {inp}(t − τ_d)", {"kind": "input.delay"}, {"role": "input", "input": inp}, ("input", inp),
-                 "delay", acts_on="input", grid={"delay": _time_grid(scales)}, sign="τ_d ∈ [0, τ] s",
+                 "delay", acts_on="input", grid={"delay": _time_grid(scales)},
+                 sign="τ_d ≥ 0 s (scored on [0, τ])",
                  partners={f"lag@{inp}": FAST_STEPS}, overrides=overrides,
-                 # the refit may go past the grid point (τ_d > τ is the Padé delay τ_d itself): a delay longer
-                 # than the chosen grid point is fitted, not left to a second, wrong addition
-                 refine={"extend": True})
+                 refine=_refit_itself("delay", scales))
 
 
 def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
@@ -163,8 +175,8 @@ def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effec
     return _make(f"lag@{inp}", f"first-order lag of input {inp}", "an actuator slower than modelled",
                  f"{inp} → ℓ, dℓ/dt = ({inp} − ℓ)/T", {"kind": "input.lag"}, {"role": "input", "input": inp},
                  ("input", inp), "lag", acts_on="input", grid={"time_constant": _time_grid(scales)},
-                 sign="T ∈ [0, T₀] s", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides,
-                 refine={"extend": True})
+                 sign="T ≥ 0 s (scored on [0, T₀])", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides,
+                 refine=_refit_itself("time_constant", scales))
 
 
 def input_deadzone(inp: str, scales: SignalScales = _NO_SCALES, partners: dict | None = None, **overrides) -> Effect:

@@ -303,7 +303,8 @@ class EstimationProblem:
         self._trajectories = [self._trajectory(exp, P.values, x0, X)
                               for exp, x0, X in zip(self.experiments, self._x0_guesses, self._start_states)]
         allx = np.vstack(self._trajectories)
-        rms = np.sqrt(np.mean(allx ** 2, axis=0))
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging start: the scale falls back to 1
+            rms = np.sqrt(np.mean(allx ** 2, axis=0))
         # Node states enter as x/x_scale with x_scale the RMS of the initial trajectory, so that
         # angles (0.1 rad), rotor speeds (100 rad/s) and positions (mm) are all O(1) variables.
         self._x_scale = np.where(np.isfinite(rms) & (rms > 0), rms, 1.0)

@@ -70,7 +70,8 @@ class StateRole:
     measured_by : tuple of str
         Outputs that measure this state.
     source : str
-        ``declared`` (site or ``roles`` declaration) or ``derived`` (from the equations).
+        ``declared`` (site or ``roles`` declaration), ``derived`` (from the equations) or ``derived (unit)``
+        (a measured state in speed units without a position: a velocity).
     acts_in : str
         The state whose equation a force on this state's role enters: the state itself, or for a
         position the velocity at the end of its kinematic chain (dq/dt = v: the equation of v).
@@ -241,6 +242,28 @@ def _explicit(model: Model) -> tuple[ca.SX, ca.SX]:
     return model.ode, model.y
 
 
+#: Numerators of a speed unit (length or angle per second): a state in these units is a velocity.
+_SPEED_NUMERATORS = frozenset({"m", "mm", "cm", "km", "µm", "um", "nm", "in", "ft", "rad", "mrad", "deg", "°",
+                               "rev", "r"})
+_SPEED_UNITS = frozenset({"rpm", "rev/min", "r/min", "km/h", "m/min", "mm/min", "deg/min"})
+
+
+def is_speed_unit(unit: str) -> bool:
+    """True for a unit of linear or angular speed (``m/s``, ``rad/s``, ``deg/s``, ``rpm``, …)."""
+    u = (unit or "").replace(" ", "").strip()
+    if u.lower() in _SPEED_UNITS:
+        return True
+    return u.endswith("/s") and u[:-2] in _SPEED_NUMERATORS
+
+
+def _filters(model: Model, xdot: ca.SX, i: int) -> bool:
+    """True when state i's equation is fed by an input in the state's own unit (a lag or filter of that
+    signal, dx/dt = (u − x)/τ), not by forces."""
+    unit = (model.states[i].unit or "").replace(" ", "")
+    return any((u.unit or "").replace(" ", "") == unit and _depends(xdot[i], model.u[k])
+               for k, u in enumerate(model.inputs))
+
+
 def _rate_partner(model: Model, row: ca.SX) -> int | None:
     """Index d if ``row`` = c·x_d with c ≠ 0 independent of x, z and u (a kinematic equation); else None."""
     if ca.depends_on(row, model.u) or (model.nz and ca.depends_on(row, model.z)):
@@ -391,6 +414,12 @@ def roles(model: Model) -> ModelRoles:
             kind, partner = "position", position_of[s.name]
             src = source.get(position_of[s.name], "derived")
             acts_in = chain_end(s.name)
+        elif s.name not in decl_sto and s.name in measured and is_speed_unit(s.unit) and not _filters(model, xdot, i):
+            # a measured speed without a position state (a motor's shaft speed, a wheel speed): its equation
+            # is an acceleration equation, where friction acts, whatever the model calls it. Unmeasured
+            # speeds (the TRMS rotor speeds) stay storages: a force on them reaches no output directly; so
+            # does a filter state (a measured rate through a first-order bandwidth), which is no mechanics.
+            kind, partner, src = "velocity", None, "derived (unit)"
         else:
             kind, partner = "storage", None
             src = "declared" if s.name in decl_sto else "derived"
@@ -448,5 +477,5 @@ def validate_declaration(decl: Any, where: str) -> dict:
     return out
 
 
-__all__ = ["DECLARATION_KEYS", "declarations", "ForceEquation", "InputRole", "ModelRoles", "OutputRole", "StateRole", "per_second",
-           "roles", "validate_declaration"]
+__all__ = ["DECLARATION_KEYS", "declarations", "ForceEquation", "InputRole", "ModelRoles", "OutputRole", "StateRole",
+           "is_speed_unit", "per_second", "roles", "validate_declaration"]

@@ -1,0 +1,95 @@
+"""Closing the loop on user models nobody here named (issue 13 items 4 and 8).
+
+Each test writes data with the project's own simulator from a declared truth and seed — a user model with one
+effect it lacks — runs ``discover`` from the plain model with the tool's defaults, and compares what is found
+and its fitted value with that truth:
+
+* a DC motor whose shaft speed has no position state (Coulomb friction on a speed: before speeds without a
+  position were velocities the library had no friction candidate and named a dead-zone of the voltage);
+* a pendulum behind a 50 ms transport delay and a heated block behind a 25 s heater lag, neither on the
+  candidates' time grid (before the refit fitted the delay and the lag themselves it blended two grid
+  signals: a lag won over the true delay, and the lag read 25.9 s with an interval that excluded 25 s).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from trms_id.data.synthetic import make_synthetic
+from trms_id.discovery import DiscoveryOptions, ModelSpec, discover
+from trms_id.estimation import EstimationOptions, Experiment
+from trms_id.models.registry import load_system_file
+
+MODELS = Path(__file__).resolve().parent / "models"
+
+
+def _splits(spec: ModelSpec, truth: dict, inputs, outputs, sigma, *, duration: float, dt: float, x0=None):
+    """Two training records and one validation record, seeds 1–3, inputs[k] the input specs of record k."""
+    model = spec.build()
+    splits, seed = {"train": [], "validation": []}, 1
+    for split, n in (("train", 2), ("validation", 1)):
+        for _ in range(n):
+            ds = make_synthetic(model, inputs=inputs(seed), true_params=truth, duration=duration, dt=dt, x0=x0,
+                                noise={o: {"sigma": sigma[o]} for o in outputs}, seed=seed, name=f"{split}{seed}")
+            splits[split].append(Experiment(ds.name, ds.t, ds.columns(list(model.input_names)),
+                                            ds.columns(list(outputs)), tuple(outputs), {}, "all"))
+            seed += 1
+    return splits
+
+
+def _discover(system, splits, sigma):
+    spec = ModelSpec(system)
+    return discover(spec, spec.build().parameters, splits, EstimationOptions(shooting_interval=10, noise_sigma=sigma),
+                    DiscoveryOptions(workers=1))
+
+
+def test_discover_finds_coulomb_friction_on_a_speed_only_motor():
+    motor = load_system_file(MODELS / "dc_motor.py")
+    true = {"R": 2.0, "L": 0.08, "K": 0.05, "J": 1.5e-4, "bv": 2e-4, "fc_w": 80.0}  # T_c = fc_w·J = 0.012 N·m
+    truth = ModelSpec(motor, effects=({"kind": "friction.coulomb", "role": "velocity", "state": "w",
+                                       "viscous": False, "width": 0.5, "upper": 1000.0},))
+    sigma = {"speed": 0.3, "current": 0.01}
+    splits = _splits(truth, true, lambda k: {"V": [
+        {"type": "square", "amplitude": 4.0, "frequency": 0.4},
+        {"type": "multisine", "amplitude": 3.0, "band": [0.1, 5.0], "period": 5.0, "seed": k}]},
+        ("speed", "current"), sigma, duration=5.0, dt=0.004)
+    res = _discover(motor, splits, sigma)
+    assert res.verdict == "found" and res.found[0] == "coulomb@w", (res.verdict, res.found)
+    fitted = res.final_result.parameters.value_dict()
+    assert fitted["fc_w"] * fitted["J"] == pytest.approx(0.012, rel=0.05)  # T_c = (T_c/J)·J
+    assert fitted["bv"] == pytest.approx(true["bv"], rel=0.2)  # no longer absorbing the friction
+
+
+def test_discover_fits_an_off_grid_input_delay_itself():
+    pendulum = load_system_file(MODELS / "pendulum.py")
+    true = {"g": 5.0, "w0": 4.5, "d": 0.35, "tau_d_u": 0.05}
+    truth = ModelSpec(pendulum, effects=({"kind": "input.delay", "delay": 0.05, "exact": True, "role": "input",
+                                          "input": "u"},))
+    sigma = {"angle": 0.002}
+    splits = _splits(truth, true, lambda k: {"u": [{"type": "multisine", "amplitude": 2.0, "band": [0.05, 3.0],
+                                                    "period": 10.0, "seed": k}]},
+                     ("angle",), sigma, duration=10.0, dt=0.01)
+    res = _discover(pendulum, splits, sigma)
+    assert res.verdict == "found" and res.found[0] == "delay@u", (res.verdict, res.found)
+    est = {e.name: e for e in res.final_result.estimates}
+    assert est["tau_d_u"].value == pytest.approx(0.05, rel=0.03)
+    assert res.after.score("validation", sigma) < 1.3  # at the noise floor (1 per output), not a blend of grids
+
+
+def test_discover_fits_an_off_grid_actuator_lag_itself():
+    block = load_system_file(MODELS / "heated_block.py")
+    true = {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 25.0}
+    truth = ModelSpec(block, effects=({"kind": "input.lag", "time_constant": 25.0, "exact": True, "role": "input",
+                                       "input": "duty"},))
+    sigma = {"temp": 0.05}
+    splits = _splits(truth, true, lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5,
+                                                       "frequency": 0.01, "order": 7, "seed": k}]},
+                     ("temp",), sigma, duration=1500.0, dt=2.0, x0={"T": 21.0})
+    res = _discover(block, splits, sigma)
+    assert res.verdict == "found" and res.found[0] == "lag@duty", (res.verdict, res.found)
+    est = {e.name: e for e in res.final_result.estimates}
+    assert est["T_lag_duty"].value == pytest.approx(25.0, rel=0.03)
+    lo, hi = est["T_lag_duty"].interval95
+    assert lo <= 25.0 <= hi  # its interval is the time constant's, and holds the truth
