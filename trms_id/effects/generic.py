@@ -160,7 +160,8 @@ def _refit_itself(option: str, scales: SignalScales) -> dict:
 
 
 def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
-    """Input transport delay (Padé, interpolated: τ_d ∈ [0, τ]); τ gridded in sample times (T5 family)."""
+    """Input transport delay (Padé), scored interpolated (τ_d ∈ [0, τ], τ gridded in sample times) and refitted
+    as the Padé delay τ_d itself (:func:`_refit_itself`)."""
     return _make(f"delay@{inp}", f"input transport delay of {inp}",
                  "residual–input cross-correlation peaking at the delay; to first order a lag",
                  f"{inp} → {inp}(t − τ_d)", {"kind": "input.delay"}, {"role": "input", "input": inp}, ("input", inp),
@@ -171,7 +172,8 @@ def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Eff
 
 
 def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
-    """First-order input lag (interpolated: T ∈ [0, T₀]); T₀ gridded in sample times."""
+    """First-order input lag, scored interpolated (T ∈ [0, T₀], T₀ gridded in sample times) and refitted as the
+    lag T itself (:func:`_refit_itself`)."""
     return _make(f"lag@{inp}", f"first-order lag of input {inp}", "an actuator slower than modelled",
                  f"{inp} → ℓ, dℓ/dt = ({inp} − ℓ)/T", {"kind": "input.lag"}, {"role": "input", "input": inp},
                  ("input", inp), "lag", acts_on="input", grid={"time_constant": _time_grid(scales)},

@@ -7,8 +7,10 @@ attach to *roles*, not to signal names, so that they apply to any model (discove
   parameter expression, e.g. the time scale of a time-scaled model); the row of ``ode`` for ``v`` is
   its *acceleration equation*;
 * a **position** is the ``q`` of such a pair;
-* a **storage** is any other state (a tank level, a motor speed, a lag state): a first-order state
-  with its own *balance equation*;
+* a measured state in speed units (``rad/s``, ``m/s``, ``rpm``, …) without a position — a DC motor's shaft
+  speed — is a velocity too, unless an input in its own unit feeds it (a filter of a measured rate);
+* a **storage** is any other state (a tank level, a temperature, an unmeasured rotor speed, a lag state): a
+  first-order state with its own *balance equation*;
 * an **input channel** is an input with the state equations and outputs it enters;
 * an **output** may *measure* a state: it depends on the states through exactly one of them.
 
