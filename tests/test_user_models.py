@@ -62,34 +62,34 @@ def test_discover_finds_coulomb_friction_on_a_speed_only_motor():
     assert fitted["bv"] == pytest.approx(true["bv"], rel=0.2)  # no longer absorbing the friction
 
 
-def test_discover_fits_an_off_grid_input_delay_itself():
-    pendulum = load_system_file(MODELS / "pendulum.py")
-    true = {"g": 5.0, "w0": 4.5, "d": 0.35, "tau_d_u": 0.05}
-    truth = ModelSpec(pendulum, effects=({"kind": "input.delay", "delay": 0.05, "exact": True, "role": "input",
-                                          "input": "u"},))
-    sigma = {"angle": 0.002}
-    splits = _splits(truth, true, lambda k: {"u": [{"type": "multisine", "amplitude": 2.0, "band": [0.05, 3.0],
-                                                    "period": 10.0, "seed": k}]},
-                     ("angle",), sigma, duration=10.0, dt=0.01)
-    res = _discover(pendulum, splits, sigma)
-    assert res.verdict == "found" and res.found[0] == "delay@u", (res.verdict, res.found)
-    est = {e.name: e for e in res.final_result.estimates}
-    assert est["tau_d_u"].value == pytest.approx(0.05, rel=0.03)
-    assert res.after.score("validation", sigma) < 1.3  # at the noise floor (1 per output), not a blend of grids
+OFF_GRID = {
+    # a pendulum behind a 50 ms transport delay (grid points 10, 30, 100 ms …)
+    "delay": ("pendulum.py", {"kind": "input.delay", "delay": 0.05, "exact": True, "role": "input", "input": "u"},
+              {"g": 5.0, "w0": 4.5, "d": 0.35, "tau_d_u": 0.05},
+              lambda k: {"u": [{"type": "multisine", "amplitude": 2.0, "band": [0.05, 3.0], "period": 10.0,
+                                "seed": k}]},
+              {"angle": 0.002}, {"duration": 10.0, "dt": 0.01}, ("delay@u", "tau_d_u")),
+    # a heated block behind a 25 s heater lag (grid points 20 s, 60 s)
+    "lag": ("heated_block.py", {"kind": "input.lag", "time_constant": 25.0, "exact": True, "role": "input",
+                                "input": "duty"},
+            {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 25.0},
+            lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01, "order": 7,
+                                 "seed": k}]},
+            {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("lag@duty", "T_lag_duty")),
+}
 
 
-def test_discover_fits_an_off_grid_actuator_lag_itself():
-    block = load_system_file(MODELS / "heated_block.py")
-    true = {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 25.0}
-    truth = ModelSpec(block, effects=({"kind": "input.lag", "time_constant": 25.0, "exact": True, "role": "input",
-                                       "input": "duty"},))
-    sigma = {"temp": 0.05}
-    splits = _splits(truth, true, lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5,
-                                                       "frequency": 0.01, "order": 7, "seed": k}]},
-                     ("temp",), sigma, duration=1500.0, dt=2.0, x0={"T": 21.0})
-    res = _discover(block, splits, sigma)
-    assert res.verdict == "found" and res.found[0] == "lag@duty", (res.verdict, res.found)
-    est = {e.name: e for e in res.final_result.estimates}
-    assert est["T_lag_duty"].value == pytest.approx(25.0, rel=0.03)
-    lo, hi = est["T_lag_duty"].interval95
-    assert lo <= 25.0 <= hi  # its interval is the time constant's, and holds the truth
+@pytest.mark.parametrize("case", sorted(OFF_GRID))
+def test_discover_fits_an_off_grid_delay_or_lag_itself(case):
+    """The refit fits the time itself: its value and 95 % interval are the delay's (the lag's) and hold the truth,
+    and the validation error reaches the noise floor (Σ MSE/σ² ≈ 1), which a blend of two grid signals does not."""
+    file, effect, true, inputs, sigma, grid, (name, param) = OFF_GRID[case]
+    system = load_system_file(MODELS / file)
+    splits = _splits(ModelSpec(system, effects=(effect,)), true, inputs, tuple(sigma), sigma, **grid)
+    res = _discover(system, splits, sigma)
+    assert res.verdict == "found" and res.found[0] == name, (res.verdict, res.found)
+    est = {e.name: e for e in res.final_result.estimates}[param]
+    assert est.value == pytest.approx(true[param], rel=0.03)
+    lo, hi = est.interval95
+    assert lo <= true[param] <= hi
+    assert res.after.score("validation", sigma) < 1.3
