@@ -91,6 +91,11 @@ def run_case(name: str, work: Path) -> dict:
     return rec
 
 
+def _load(result: dict) -> str:
+    load = result.get("load_average")
+    return f"{load[0]:.1f} at the start and {load[1]:.1f} at the end of the run" if load else "not recorded"
+
+
 def markdown(result: dict) -> str:
     lines = ["# Discovery speed (issue 13 item 9)", "",
              f"Regenerate: `{result['command']}` (from the repository root; commit "
@@ -101,8 +106,8 @@ def markdown(result: dict) -> str:
              "discovery loop's wall time over the nominal fit inside it. Target: discover/fit ≤ 4×.", "",
              "The command ratio includes what both commands pay once (Python start-up and imports, loading the "
              "recordings, building the model, the report and its plots), so it is lower than the loop ratio; "
-             "where only the command ratio meets the target, the loop itself does not. Timings are from a machine "
-             "shared with other jobs (load 5–9 on 2 cores during the committed run): compare ratios, not seconds.",
+             "where only the command ratio meets the target, the loop itself does not. The machine is shared with "
+             f"other jobs (1-minute load average {_load(result)}): compare ratios, not seconds.",
              "",
              "| case | fit s | discover s | discover/fit | target ≤ 4× | loop ratio | fit peak MiB | discover peak MiB "
              "| verdict | refits |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -161,7 +166,7 @@ def main(argv=None) -> int:
         f" --cases {' '.join(args.cases)}" if args.cases != list(CASES) else "")
     result = {"command": cmd, "commit": commit, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-              "cases": []}
+              "cases": [], "load_average": [os.getloadavg()[0]]}
     for name in args.cases:
         rec = run_case(name, work / name)
         result["cases"].append(rec)
@@ -171,6 +176,7 @@ def main(argv=None) -> int:
               f"exit {rec['discover']['exit_code']}): discover/fit = {rec['ratio_discover_over_fit']:.2f} "
               f"(target <= 4); loop ratio {d.get('loop_ratio_to_nominal_fit')}; verdict {d.get('verdict')}",
               flush=True)
+    result["load_average"].append(os.getloadavg()[0])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / COMMIT_FILES[0]).write_text(json.dumps(result, indent=2) + "\n")
