@@ -382,3 +382,41 @@ def test_run_cases_replaces_its_worker_pool_and_finishes_every_case(tmp_path, mo
     # batches of workers × quota = 2 cases, each in a fresh pool: no process serves two batches
     batches = [{r["pid"] for r in recs[i:i + 2]} for i in range(0, 5, 2)]
     assert all(not (a & b) for i, a in enumerate(batches) for b in batches[i + 1:])
+
+
+def test_benchmark_workers_end_when_their_parent_is_killed(tmp_path):
+    """A regeneration killed by a signal that skips its cleanup leaves no worker behind running cases."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, sys, time\n"
+        f"sys.path.insert(0, {str(harness.ROOT)!r})\n"
+        "import multiprocessing\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from benchmarks.discovery import harness\n"
+        "if __name__ == '__main__':\n"
+        "    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),\n"
+        "                               initializer=harness._worker_init)\n"
+        "    print(pool.submit(os.getpid).result(), flush=True)\n"
+        "    pool.submit(time.sleep, 60)\n"
+        "    time.sleep(0.5)\n"
+        "    os._exit(0)  # like SIGKILL: no executor shutdown\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    worker = int(out.stdout.split()[0])
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        with open(f"/proc/{pid}/stat") as f:  # a zombie waiting for init to reap it is gone too
+            return f.read().split(")")[-1].split()[0] != "Z"
+
+    deadline = time.monotonic() + 15
+    while alive(worker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not alive(worker), f"worker {worker} outlived its killed parent"

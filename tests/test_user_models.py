@@ -93,3 +93,51 @@ def test_discover_fits_an_off_grid_delay_or_lag_itself(case):
     lo, hi = est.interval95
     assert lo <= true[param] <= hi
     assert res.after.score("validation", sigma) < 1.3
+
+
+CONFOUNDED_BLOCK = '''
+from trms_id.models.base import System
+
+
+class Block(System):
+    name = "user.block_cpr"
+    description = "heated block written with capacity, resistance and power: only P/C and R·C are determined"
+
+    def equations(self, b, options):
+        T = b.state("T", "degC", "block temperature", initial=20.0)
+        duty = b.input("duty", "-", "heater duty")
+        C = b.parameter("C", 200.0, 1.0, 1e5, unit="J/K")
+        R = b.parameter("R", 1.0, 0.01, 100.0, unit="K/W")
+        P = b.parameter("P", 40.0, 1.0, 1000.0, unit="W")
+        Ta = b.parameter("T_amb", 20.0, -20.0, 50.0, unit="degC")
+        b.derivative("T", (P * duty - (T - Ta) / R) / C)
+        b.output("temp", T, "degC", "thermocouple")
+
+
+SYSTEM = Block()
+'''
+
+
+def test_the_discovery_report_says_which_nominal_parameters_the_data_do_not_determine(tmp_path):
+    """A user model with one parameter too many (C, R, P where only P/C and R·C show in the outputs): the verdict
+    is unaffected, and the report and discovery.json say that the parameter table must not be read, as `fit` does."""
+    import json
+
+    from trms_id.reporting.discovery_report import write_discovery
+
+    path = tmp_path / "block.py"
+    path.write_text(CONFOUNDED_BLOCK)
+    system = load_system_file(path)
+    sigma = {"temp": 0.05}
+    splits = _splits(ModelSpec(system), {"C": 250.0, "R": 1.2, "P": 50.0, "T_amb": 21.0},
+                     lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01,
+                                          "order": 7, "seed": k}]}, ("temp",), sigma, duration=1000.0, dt=2.0,
+                     x0={"T": 21.0})
+    res = _discover(system, splits, sigma)
+    assert res.verdict in ("nothing_missing", "unexplained"), res.verdict  # nothing was left out
+    write_discovery(tmp_path / "run", res, plots=False)
+    doc = json.loads((tmp_path / "run" / "discovery.json").read_text())
+    (msg,) = doc["nominal_parameters"]["not_determined"]["before"]
+    assert "C, R and P are confounded" in msg
+    assert "**Not determined by the data (before and after):** C, R and P are confounded" in \
+        (tmp_path / "run" / "report.md").read_text()

@@ -268,6 +268,24 @@ def _worker_init() -> None:
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     logging.basicConfig(level=logging.WARNING)
+    _exit_with_parent()
+
+
+def _exit_with_parent(period: float = 2.0) -> None:
+    """End this worker when the process that started it is gone: a benchmark stopped by a signal that skips its
+    cleanup (SIGTERM, SIGKILL) otherwise leaves its workers running cases nobody collects, on cores a new run
+    needs (seen in stop 23: two killed regenerations left four workers behind)."""
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _run_one(module: str, case: Case) -> tuple[dict, float]:

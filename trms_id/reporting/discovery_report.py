@@ -90,7 +90,9 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         "initial_additions": list(res.initial),
         "dropped": [d.to_dict() for d in res.dropped],
         "retests": [r.to_dict() for it in res.iterations for r in it.retests],
-        "nominal_parameters": {"before": params(res.nominal_result), "after": params(res.final_result)},
+        "nominal_parameters": {"before": params(res.nominal_result), "after": params(res.final_result),
+                               "not_determined": {"before": _undetermined(res.nominal_result),
+                                                  "after": _undetermined(res.final_result)}},
         "residual_tests": {"before": {k: v.to_dict() for k, v in (first.tests.items() if first else {})},
                            "after": {k: v.to_dict() for k, v in res.final_tests.items()}},
         "iterations": [it.to_dict() for it in res.iterations],
@@ -212,6 +214,13 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     pb, pa = d["nominal_parameters"]["before"], d["nominal_parameters"]["after"]
     for name, v in pb.items():
         lines.append(f"| {name} | {_fmt(v['value'])} | {_fmt(pa.get(name, {}).get('value'))} | {v['unit']} |")
+    nd = d["nominal_parameters"].get("not_determined") or {}
+    before, after = list(nd.get("before") or ()), list(nd.get("after") or ())
+    notes = [(m, "before and after" if m in after else "before") for m in before]
+    notes += [(m, "after") for m in after if m not in before]
+    for msg, when in notes:
+        lines.append(f"\n**Not determined by the data ({when}):** {msg.rstrip('.')}. The outputs and the verdict do "
+                     "not depend on these values, so the parameters must not be read off this table.")
     lines += ["", "## Residual tests (training, free run)", "",
               "| residual | Ljung–Box Q before | p before | Q after | p after | ACF outside band before/after |",
               "|---|---|---|---|---|---|"]
@@ -289,6 +298,13 @@ def plot_before_after(res: DiscoveryResult, split: str = "test"):
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
     return fig
+
+
+def _undetermined(result) -> list[str]:
+    """Messages of the fit's judgement about parameter combinations the data do not (or barely) determine."""
+    diag = getattr(result, "diagnostics", None)
+    return [f.message for f in (diag.findings if diag is not None else ())
+            if f.kind in ("rank_deficient", "poorly_identifiable")]
 
 
 def write_discovery(folder: Path, res: DiscoveryResult, *, augmented_config: Mapping | None = None,
