@@ -219,8 +219,8 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     notes = [(m, "before and after" if m in after else "before") for m in before]
     notes += [(m, "after") for m in after if m not in before]
     for msg, when in notes:
-        lines.append(f"\n**Not determined by the data ({when}):** {msg.rstrip('.')}. The outputs and the verdict do "
-                     "not depend on these values, so the parameters must not be read off this table.")
+        lines.append(f"\n**Not determined by the data ({when}):** {msg.rstrip('.')}. The outputs (and so the verdict) "
+                     "hardly change along that combination: read the parameters in it off this table only together.")
     lines += ["", "## Residual tests (training, free run)", "",
               "| residual | Ljung–Box Q before | p before | Q after | p after | ACF outside band before/after |",
               "|---|---|---|---|---|---|"]
