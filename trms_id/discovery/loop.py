@@ -483,10 +483,10 @@ def _final_order(cands, refits: Sequence[Refit], chosen: Refit | None = None) ->
     issue 13 note)."""
     passed = sorted([r for r in refits if r.passed_rules and r.result is not None and math.isfinite(r.val_after)
                      and r is not chosen], key=lambda r: r.val_after)
-    lead = ([chosen.candidate.effect.name] if chosen is not None else []) + [r.candidate.effect.name for r in passed]
+    lead = ([chosen] if chosen is not None else []) + passed
     by_name = {c.effect.name: c for c in cands}
-    head = [by_name[n] for n in dict.fromkeys(lead) if n in by_name]
-    return head + [c for c in cands if c.effect.name not in set(lead)]
+    head = [by_name[r.candidate.effect.name] for r in lead if r.candidate.effect.name in by_name]
+    return head + [c for c in cands if all(c is not h for h in head)]
 
 
 def _as_outcome(r: Refit) -> FitOutcome:

@@ -34,6 +34,7 @@ from typing import Any, Mapping
 
 import casadi as ca
 
+from ..data.units import known_units, to_si
 from ..errors import ModelError
 from .base import Model
 
@@ -244,26 +245,23 @@ def _explicit(model: Model) -> tuple[ca.SX, ca.SX]:
     return model.ode, model.y
 
 
-#: Numerators of a speed unit (length or angle per second): a state in these units is a velocity.
-_SPEED_NUMERATORS = frozenset({"m", "mm", "cm", "km", "µm", "um", "nm", "in", "ft", "rad", "mrad", "deg", "°",
-                               "rev", "r"})
-_SPEED_UNITS = frozenset({"rpm", "rev/min", "r/min", "km/h", "m/min", "mm/min", "deg/min"})
+def _si_unit(unit: str) -> str:
+    """The SI form of a unit :mod:`trms_id.data.units` knows (``deg/s`` → ``rad/s``); other units as written."""
+    u = (unit or "").strip()
+    return to_si(u)[0] if u in known_units() else u
 
 
 def is_speed_unit(unit: str) -> bool:
-    """True for a unit of linear or angular speed (``m/s``, ``rad/s``, ``deg/s``, ``rpm``, …)."""
-    u = (unit or "").replace(" ", "").strip()
-    if u.lower() in _SPEED_UNITS:
-        return True
-    return u.endswith("/s") and u[:-2] in _SPEED_NUMERATORS
+    """True for a unit of linear or angular speed: one whose SI form is ``m/s`` or ``rad/s`` (``mm/s``,
+    ``deg/s``, ``rpm``, … — the unit table of :mod:`trms_id.data.units`)."""
+    return _si_unit(unit) in ("m/s", "rad/s")
 
 
 def _filters(model: Model, xdot: ca.SX, i: int) -> bool:
     """True when state i's equation is fed by an input in the state's own unit (a lag or filter of that
     signal, dx/dt = (u − x)/τ), not by forces."""
-    unit = (model.states[i].unit or "").replace(" ", "")
-    return any((u.unit or "").replace(" ", "") == unit and _depends(xdot[i], model.u[k])
-               for k, u in enumerate(model.inputs))
+    unit = _si_unit(model.states[i].unit)
+    return any(_si_unit(u.unit) == unit and _depends(xdot[i], model.u[k]) for k, u in enumerate(model.inputs))
 
 
 def _rate_partner(model: Model, row: ca.SX) -> int | None:
