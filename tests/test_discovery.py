@@ -756,3 +756,29 @@ def test_a_refined_shape_parameter_is_held_to_the_amplitudes_interval_rule():
     weak = SimpleNamespace(estimates=[est("k_over", 0.05, 0.0, 1.0, (0.0, 0.11)), level])
     assert not params_admissible(weak, ["k_over", "H_over"])  # the amplitude's interval reaches zero
     assert not params_admissible(SimpleNamespace(estimates=[amp]), ["k_over", "H_over"])  # missing estimate
+
+
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [d["num_threads"] for d in threadpool_info() if d.get("user_api") == "blas"]
+
+
+def test_refit_workers_and_the_loop_run_one_blas_thread_while_the_pool_shares_the_cores():
+    """Threaded BLAS in the main process and in two refit workers on two cores waits for time slices (one Burg AR
+    fit of the LR test: 1 s instead of 1 ms on the EMPS record). While the pool is used, every process runs one
+    BLAS thread; a serial loop leaves the caller's setting alone."""
+    from threadpoolctl import threadpool_limits
+
+    from trms_id.discovery.refit import FitRunner, single_blas_thread
+
+    with threadpool_limits(2):
+        before = _blas_threads()
+        assert before and max(before) == 2  # the test means something only with a threaded BLAS
+        with FitRunner(2) as runner, single_blas_thread(runner.parallel):
+            assert set(_blas_threads()) == {1}
+            runner.submit([])  # queues nothing but starts the pool
+            assert set(runner._pool.submit(_blas_threads).result()) == {1}  # a worker of the loop's own pool
+        assert _blas_threads() == before
+        with FitRunner(1) as runner, single_blas_thread(runner.parallel):
+            assert _blas_threads() == before

@@ -27,7 +27,8 @@ from .acceptance import Baseline, NullRefit, Refit, assess, lr_test, refused, se
 from .evaluation import SPLITS, noise_levels, run_residual_tests
 from .options import DiscoveryOptions
 from .ranking import Ranking, rank_candidates, refit_order
-from .refit import FitJob, FitOutcome, FitRunner, null_start, peak_memory_mb, run_fit_job, start_parameters
+from .refit import (FitJob, FitOutcome, FitRunner, null_start, peak_memory_mb, run_fit_job, single_blas_thread,
+                    start_parameters)
 from .refit import done as _completed_pending
 from .result import DiscoveryResult, Iteration, NominalRoute, StepRecord
 from .retest import Addition, retest_additions
@@ -204,7 +205,7 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     # Without seeded additions, the default library is sized again from the nominal fit's state trajectory
     # (levels of unmeasured storages are known only through the model).
     resize = rescale if rescale is not None and not active else None
-    with FitRunner(options.workers) as runner:
+    with FitRunner(options.workers) as runner, single_blas_thread(runner.parallel):
         return _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner,
                      t_start, resize)
 

@@ -9,6 +9,7 @@ be used (a model that does not pickle, a worker that died) falls back to refitti
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import multiprocessing
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..estimation import EstimationOptions, Experiment, estimate
 from ..params import ParameterSet
@@ -171,7 +173,8 @@ class FitRunner:
             return [Pending(self, j, _completed(run_fit_job(j))) for j in jobs]
         try:
             if self._pool is None:
-                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
+                                                 initializer=_one_blas_thread)
             return [Pending(self, j, self._pool.submit(run_fit_job, j)) for j in jobs]
         except (BrokenProcessPool, OSError, RuntimeError) as exc:
             log.warning("refit worker pool failed (%s); refitting in this process", exc)
@@ -185,6 +188,21 @@ class FitRunner:
             self.jobs_run += len(jobs)
             return [run_fit_job(j) for j in jobs]
         return [p.outcome() for p in self.submit(jobs)]
+
+
+def _one_blas_thread() -> None:
+    """Worker start-up: one BLAS thread (see :func:`single_blas_thread`)."""
+    threadpool_limits(1)
+
+
+def single_blas_thread(parallel: bool):
+    """Limit BLAS to one thread while refit workers share the cores (a no-op context when ``parallel`` is False).
+
+    OpenBLAS threads its level-1 products above a few thousand elements and its threads spin for a core. With
+    every core already running a refit, each ``f @ b`` of the main process then waits for a time slice: on the
+    EMPS record (12 400 samples) one Burg AR fit of the LR test took 1 s instead of 1 ms, 3.6 s of a 15 s run.
+    """
+    return threadpool_limits(1) if parallel else contextlib.nullcontext()
 
 
 def _context():
