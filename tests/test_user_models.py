@@ -141,3 +141,39 @@ def test_the_discovery_report_says_which_nominal_parameters_the_data_do_not_dete
     assert "C, R and P are confounded" in msg
     assert "**Not determined by the data (before and after):** C, R and P are confounded" in \
         (tmp_path / "run" / "report.md").read_text()
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_the_delay_candidate_is_never_shorter_than_rk4_can_integrate(substeps):
+    """The Padé delay's poles (−3 ± i√3)/τ need τ ≥ 1.22 RK4 steps. With one step per sample (the default
+    integrator) the library's shortest delay was one sample, its simulation diverged, and the delay refit of a
+    user DC motor at 250 Hz ended `Invalid_Number_Detected` on every record. Now the shortest delay of the grid
+    (and the refit's start) is 1.25 steps when a sample is fewer, and the augmented model integrates; at one
+    sample and one step per sample it does not."""
+    import numpy as np
+
+    from trms_id.data.inputs import generate
+    from trms_id.effects import library_for, signal_scales
+    from trms_id.integrators import IntegratorOptions
+    from trms_id.simulation import simulate
+
+    motor = load_system_file(MODELS / "dc_motor.py")
+    model = ModelSpec(motor).build()
+    dt = 0.004
+    t = np.arange(0.0, 2.0, dt)
+    u = generate({"type": "square", "amplitude": 4.0, "frequency": 2.0}, t, "V")
+    integ = IntegratorOptions(method="rk4", substeps=substeps)
+    scales = signal_scales(model, t, u=u[:, None], step=integ.explicit_step(dt))
+    eff = library_for(model, ModelSpec(motor), scales=scales)["delay@V"]
+    shortest = eff.grid["delay"][0]
+    assert shortest == (pytest.approx(1.25 * dt) if substeps == 1 else pytest.approx(dt))  # one sample when stable
+    assert eff.refine["delay"] == shortest
+
+    def final_speed(delay: float) -> float:
+        aug = ModelSpec(motor, effects=(eff.spec({"delay": delay}),)).build()
+        sim = simulate(aug, t, u[:, None], aug.parameters.value_dict() | {"tau_d_V": delay}, integrator=integ)
+        return float(sim["w"][-1])
+
+    assert abs(final_speed(shortest)) < 200.0  # rad/s; the motor's no-load speed is V/K = 80 rad/s
+    if substeps == 1:
+        assert not abs(final_speed(dt)) < 1e6  # one sample, what the grid used to start from: diverged

@@ -74,6 +74,11 @@ class IntegratorOptions:
         if self.hold == "foh" and self.method != "rk4":
             raise ModelError(f"integrator.hold: a first-order hold needs the rk4 method, not {self.method!r}")
 
+    def explicit_step(self, dt: float) -> float | None:
+        """The step of the explicit method over a sample time ``dt`` (s): dt/substeps for ``rk4``, None for the
+        adaptive and implicit methods (no step-size stability limit)."""
+        return float(dt) / self.substeps if self.method == "rk4" and dt and dt > 0 else None
+
     @classmethod
     def from_mapping(cls, spec: Mapping | None, where: str = "integrator") -> "IntegratorOptions":
         spec = dict(spec or {})

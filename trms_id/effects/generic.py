@@ -146,9 +146,31 @@ def _time_grid(scales: SignalScales, fallback=(0.02, 0.06, 0.2, 0.6)) -> tuple[f
     return _rel((1, 3, 10, 30), scales.dt) if scales.dt else tuple(fallback)
 
 
-def _refit_itself(option: str, scales: SignalScales) -> dict:
+#: RK4 is stable on the poles (−3 ± i√3)/τ of the order-2 Padé delay for τ ≥ 1.22 integrator steps (|R(λh)| ≤ 1
+#: of R(z) = 1 + z + z²/2 + z³/6 + z⁴/24): a shorter Padé delay makes every simulation diverge.
+PADE2_RK4_STEPS = 1.25
+
+
+def _delay_grid(scales: SignalScales) -> tuple[float, ...]:
+    """:func:`_time_grid` with no point shorter than :data:`PADE2_RK4_STEPS` integrator steps.
+
+    At one sample and one RK4 step per sample (the default integrator) the Padé delay's simulation diverged: the
+    score at that grid point was not finite, and the refit, which starts there, ended `Invalid_Number_Detected`
+    on every record (a user DC motor at 250 Hz, stop 24)."""
+    grid = _time_grid(scales)
+    if not scales.step:
+        return grid
+    shortest = PADE2_RK4_STEPS * float(scales.step)
+    if grid[0] >= shortest:
+        return grid
+    first = float(f"{shortest:.3g}")
+    first = first if first >= shortest else float(f"{shortest * 1.001:.3g}")  # rounded up, never below
+    return (first,) + tuple(g for g in grid if g > first)
+
+
+def _refit_itself(option: str, grid: tuple[float, ...]) -> dict:
     """Refit options of a delay or a lag: the delay τ_d (the lag T) itself wherever it lies, interpolated only
-    below the first grid point (one sample).
+    below the first point of its ``grid`` (one sample, or the delay's shortest stable Padé time).
 
     Scored at a grid point τ, the effect is a blend of u(t) and u delayed (lagged) by τ — a delay or lag only
     at τ itself. Refitted in that form, a 50 ms delay between grid points lost to a lag and a 25 s lag read
@@ -156,7 +178,7 @@ def _refit_itself(option: str, scales: SignalScales) -> dict:
     exact above one sample; below it they stay interpolated, because a Padé delay or lag much shorter than an
     integrator step is too stiff for explicit RK4 (pole ≈ 3.5/τ_d) and a sub-sample delay is barely resolved.
     """
-    return {"extend": True, option: _time_grid(scales)[0]}
+    return {"extend": True, option: grid[0]}
 
 
 def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
@@ -165,10 +187,10 @@ def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Eff
     return _make(f"delay@{inp}", f"input transport delay of {inp}",
                  "residual–input cross-correlation peaking at the delay; to first order a lag",
                  f"{inp} → {inp}(t − τ_d)", {"kind": "input.delay"}, {"role": "input", "input": inp}, ("input", inp),
-                 "delay", acts_on="input", grid={"delay": _time_grid(scales)},
+                 "delay", acts_on="input", grid={"delay": _delay_grid(scales)},
                  sign="τ_d ≥ 0 s (scored on [0, τ])",
                  partners={f"lag@{inp}": FAST_STEPS}, overrides=overrides,
-                 refine=_refit_itself("delay", scales))
+                 refine=_refit_itself("delay", _delay_grid(scales)))
 
 
 def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
@@ -178,7 +200,7 @@ def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effec
                  f"{inp} → ℓ, dℓ/dt = ({inp} − ℓ)/T", {"kind": "input.lag"}, {"role": "input", "input": inp},
                  ("input", inp), "lag", acts_on="input", grid={"time_constant": _time_grid(scales)},
                  sign="T ≥ 0 s (scored on [0, T₀])", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides,
-                 refine=_refit_itself("time_constant", scales))
+                 refine=_refit_itself("time_constant", _time_grid(scales)))
 
 
 def input_deadzone(inp: str, scales: SignalScales = _NO_SCALES, partners: dict | None = None, **overrides) -> Effect:

@@ -27,12 +27,16 @@ class SignalScales:
         RMS of dx/dt along the data (the unit of the state's equation).
     dt : float or None
         Sample time (s).
+    step : float or None
+        Step of the explicit integrator the fits use (s; None for an adaptive or implicit one). A candidate's
+        fastest internal pole must be stable at this step: see :data:`trms_id.effects.generic.PADE2_RK4_STEPS`.
     """
 
     rms: Mapping[str, float] = field(default_factory=dict)
     peak: Mapping[str, float] = field(default_factory=dict)
     rate: Mapping[str, float] = field(default_factory=dict)
     dt: float | None = None
+    step: float | None = None
 
     @staticmethod
     def _get(table: Mapping[str, float], name: str | None, default: float = 1.0) -> float:
@@ -52,11 +56,13 @@ class SignalScales:
         return self._get(self.rate, state)
 
     def to_dict(self) -> dict:
-        return {"rms": dict(self.rms), "peak": dict(self.peak), "rate": dict(self.rate), "dt": self.dt}
+        return {"rms": dict(self.rms), "peak": dict(self.peak), "rate": dict(self.rate), "dt": self.dt,
+                "step": self.step}
 
 
 def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: np.ndarray | None = None,
-                  y: np.ndarray | None = None, outputs: Sequence[str] | None = None) -> SignalScales:
+                  y: np.ndarray | None = None, outputs: Sequence[str] | None = None,
+                  step: float | None = None) -> SignalScales:
     """Scales from one trajectory: smoothed states x (N, nx), inputs u (N, nu), measured outputs y (N, ny').
 
     Parameters
@@ -69,6 +75,8 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
     u : (N, nu) array, optional
     y : (N, k) array, optional
         Measured outputs, columns named by ``outputs`` (default: every model output).
+    step : float, optional
+        Step of the explicit integrator of the fits (s), :attr:`SignalScales.step`.
     """
     t = np.asarray(t, dtype=float)
     rms: dict[str, float] = {}
@@ -103,7 +111,7 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
         if x is None:
             _from_outputs(model, t, np.asarray(y, dtype=float).reshape(t.size, -1), names, rms, peak, rate)
     dt = float(np.median(np.diff(t))) if t.size > 1 else None
-    return SignalScales(rms, peak, rate, dt)
+    return SignalScales(rms, peak, rate, dt, step)
 
 
 def _from_outputs(model: Model, t: np.ndarray, y: np.ndarray, names: Sequence[str], rms: dict, peak: dict,
@@ -142,7 +150,8 @@ def _from_outputs(model: Model, t: np.ndarray, y: np.ndarray, names: Sequence[st
 
 
 def merge_scales(parts: Sequence[SignalScales]) -> SignalScales:
-    """Scales over several experiments: the largest RMS, peak and rate of each signal, the median dt."""
+    """Scales over several experiments: the largest RMS, peak and rate of each signal, the median dt, the
+    largest integrator step."""
     rms: dict[str, float] = {}
     peak: dict[str, float] = {}
     rate: dict[str, float] = {}
@@ -151,4 +160,5 @@ def merge_scales(parts: Sequence[SignalScales]) -> SignalScales:
             for k, v in src.items():
                 dst[k] = max(dst.get(k, 0.0), float(v))
     dts = [p.dt for p in parts if p.dt]
-    return SignalScales(rms, peak, rate, float(np.median(dts)) if dts else None)
+    steps = [p.step for p in parts if p.step]
+    return SignalScales(rms, peak, rate, float(np.median(dts)) if dts else None, max(steps) if steps else None)
