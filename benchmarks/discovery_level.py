@@ -95,6 +95,9 @@ QUICK_ROWS = TARGET_ROWS  # --quick: the target rows' nulls, power on white only
 #: 7000+ (strong), 9000+ (delay); the committed numbers use these fresh seeds, never looked at before.
 SEEDS = {"null": 21000, "power": 25000, "strong": 27000, "delay": 29000}
 ADJUSTED = ALPHA / 20  # a family of 20 scored columns (discover scores 17–37 on the TRMS/gyro cases)
+#: the held-out record of a run: the run's seed plus this (noise independent of the training record's)
+VALIDATION_SEED_OFFSET = 500_000
+MIN_IMPROVEMENT = 0.05  # discover's rule (b): the held-out score must drop by 5 % (DiscoveryOptions.min_improvement)
 
 
 # --- one Monte-Carlo run (worker side) -------------------------------------------------------------
@@ -210,10 +213,28 @@ def run_one(job: tuple[str, str, int]) -> dict:
         if np.all(np.isfinite(eb)) and float(np.sum(eb ** 2)) < rss0 * (1 - 1e-9):
             e0, r0, null_refit = eb, rb, True
     q = [float(residual_tests(e * SIGMA).ljung_box_q) if np.all(np.isfinite(e)) else math.inf for e in (e0, e1)]
+    # discover's held-out rule on a second record of the same experiment (independent noise, the same truth),
+    # scored the way discover scores it: free run with the held-out initial state fitted (evaluate_splits)
+    yv = _synthetic(truth, params, delay, ROWS[row][0], seed + VALIDATION_SEED_OFFSET)
+    exp_v = Experiment("validation", c["t"], c["u"][:, None], yv[:, None], ("alpha_h",),
+                       {"alpha_h": float(yv[0]), "omega_h": 0.0, "omega_t": 0.0}, ("alpha_h",))
+    v0, v1 = _heldout_score(m0, r0, exp_v), _heldout_score(ma, r1, exp_v)
     return {"row": row, "kind": kind, "seed": seed, "e0": e0.astype(np.float64), "e1": e1.astype(np.float64),
             "df": len(new), "success0": bool(r0.success), "success1": bool(r1.success), "null_refit": null_refit,
-            "effect": float(r1.parameters[new[0]].value), "q0": q[0], "q1": q[1],
+            "effect": float(r1.parameters[new[0]].value), "q0": q[0], "q1": q[1], "v0": v0, "v1": v1,
             "wall": time.perf_counter() - t0}
+
+
+def _heldout_score(model, res, exp) -> float:
+    """Σ MSE/σ² of the free run on a held-out record, initial state fitted (discover's validation score)."""
+    from trms_id.discovery.evaluation import evaluate_splits
+
+    try:
+        ev = evaluate_splits(model, res.parameters, {"validation": [exp]}, None, _CACHE["est"])
+        v = float(ev.score("validation", {"alpha_h": SIGMA}))
+    except Exception:  # noqa: BLE001 — a held-out run that cannot be evaluated is infinitely bad
+        return math.inf
+    return v if math.isfinite(v) else math.inf
 
 
 # --- statistics on stored runs ---------------------------------------------------------------------
@@ -236,6 +257,25 @@ def p_value(run: Mapping, config: Mapping[str, Any]) -> float:
         s = _lag1_statistic(e0, e1)
         return float(stats.chi2.sf(s, run["df"])) if s > 0 else 1.0
     return lr_test({"train": e0}, {"train": e1}, run["df"], **config).p
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def heldout_drop(run: Mapping) -> float:
+    """Relative drop of the held-out score from the nominal to the alternative (discover's rule (b))."""
+    v0, v1 = run.get("v0", math.inf), run.get("v1", math.inf)
+    if not (math.isfinite(v0) and v0 > 0 and math.isfinite(v1)):
+        return -math.inf if not math.isfinite(v1) else 0.0
+    return 1.0 - v1 / v0
+
+
+def decision_p(run: Mapping, p: float) -> float:
+    """The LR p-value where the held-out rule also passes, 1 where it fails: a rejection of this at level a is
+    discover's acceptance of the effect at level a (rules (b) and (c); the alternative's parameter interval,
+    rule (d), is not modelled here, so the decision's level is at most this)."""
+    return p if heldout_drop(run) >= MIN_IMPROVEMENT else 1.0
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -305,6 +345,14 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
         key = {"null": "level", "power": "power", "strong": "power_strong", "delay": "delay"}[kind]
         out.setdefault(key, {})[row] = {**rate(ps), "adjusted": rate(ps, ADJUSTED),
                                         "first_seeds": _first_seeds(rs, ps)}
+        if all("v0" in r for r in rs):
+            dp = [decision_p(r, p) for r, p in zip(rs, ps)]
+            out.setdefault("decision", {}).setdefault(key, {})[row] = {
+                **rate(dp), "adjusted": rate(dp, ADJUSTED),
+                "heldout_passes": int(sum(heldout_drop(r) >= MIN_IMPROVEMENT for r in rs)),
+                "first_seeds": {"p": [float(x) for x in dp[:QUICK[kind]]],
+                                "v0": [_finite_or_none(r["v0"]) for r in rs[:QUICK[kind]]],
+                                "v1": [_finite_or_none(r["v1"]) for r in rs[:QUICK[kind]]]}}
         if kind == "null":
             out.setdefault("n_eff", {})[row] = {"estimated_median": _median_n_eff(rs, cfg),
                                                 "true": true_n_eff(ROWS[row][0])}
@@ -467,6 +515,41 @@ def _basis_note(ev: Mapping) -> str:
             "stays an option, not the default.")
 
 
+def _decision_section(ev: Mapping, m: Mapping) -> list[str]:
+    """The level and power of discover's acceptance: the LR test above and the held-out rule together."""
+    dec = ev["decision"]
+    lv = dec.get("level", {})
+    missed = [r for r in TARGET_ROWS if r in lv and lv[r]["rate"] > 0.02]
+    out = ["", "## Discover's decision: the LR test and the held-out rule", "",
+           "discover accepts an effect only when the LR test rejects *and* the validation score (Σ MSE/σ² of the "
+           f"free run, held-out initial state fitted) drops by ≥ {100 * MIN_IMPROVEMENT:.0f} % (rule (b)). Each run "
+           "here also has a held-out record: the same experiment with independent noise (seed + "
+           f"{VALIDATION_SEED_OFFSET}), scored for the nominal and the alternative with "
+           "`trms_id.discovery.evaluation.evaluate_splits`, discover's own evaluation. The held-out noise is not "
+           "absorbed by the training fit, so a fitted change that only follows the training record's slow noise "
+           "rarely carries over. Not modelled: rule (d) (the effect parameter's interval inside its bounds), so the "
+           "decision's level is at most the figure below.", "",
+           "**Target ≤ 2 % at nominal 1 % for discover's decision: "
+           + ("MISSED in " + ", ".join(missed) if missed else "met in every target row") + "**; "
+           "the LR test alone: see the table above.", "",
+           "| noise | LR alone, level at 1 % | decision, level at 1 % | held-out rule passes (nulls) | "
+           "decision power s = 3, at 1 % | at α/20 | decision power s = 10, at 1 % | at α/20 |",
+           "|---|---|---|---|---|---|---|---|"]
+    for row, info in m["rows"].items():
+        d = lv.get(row)
+        pw, st = dec.get("power", {}).get(row), dec.get("power_strong", {}).get(row)
+        mark = (" ✔" if d["rate"] <= 0.02 else " ✘") if d else ""
+        passes = f"{d['heldout_passes']}/{d['runs']}" if d else "—"
+        out.append(f"| {info['description']} | {_pct(ev['level'].get(row), False)} | "
+                   f"{_pct(d) + mark if d else '—'} | {passes} | {_pct(pw, False)} | "
+                   f"{_pct(pw and pw['adjusted'], False)} | {_pct(st, False)} | {_pct(st and st['adjusted'], False)} |")
+    dl = dec.get("delay", {})
+    if dl:
+        out += ["", "Real input delay (2 samples, s = 2.7), discover's decision at 1 %: "
+                + "; ".join(f"{row}: {_pct(r, False)}" for row, r in dl.items()) + "."]
+    return out
+
+
 def to_markdown(res: dict) -> str:
     m, ev = res["meta"], res["results"]
     opts = ", ".join(f"{k}={v!r}" for k, v in ev["default"].items())
@@ -505,6 +588,8 @@ def to_markdown(res: dict) -> str:
         mark = (" ✔" if lv["rate"] <= 0.02 else " ✘") if lv else ""
         lines.append(f"| {info['description']} | {_pct(lv) + mark if lv else '—'} | {_pct(pw, False)} | "
                      f"{_pct(pw and pw['adjusted'], False)} | {_pct(st, False)} | {_pct(st and st['adjusted'], False)} |")
+    if ev.get("decision"):
+        lines += _decision_section(ev, m)
     if ev["sensitivity"]:
         cols = list(m["rows"])
         lines += ["", "## Sensitivity: level / power by basis, estimator and tuning", "",

@@ -508,6 +508,15 @@ def test_quick_level_benchmark_matches_the_committed_rows(tmp_path):
             assert mine["rejections"] == f["rejections"]
             checked += len(f["seeds"])
     assert checked == 48
+    # discover's decision (LR and the held-out rule): the same held-out scores and decision p-values, seed by seed
+    for table, rows in quick["decision"].items():
+        for row, q in rows.items():
+            f, mine = full["decision"][table][row]["first_seeds"], q["first_seeds"]
+            for key in ("v0", "v1"):
+                assert [v is None for v in mine[key]] == [v is None for v in f[key]], (table, row, key)
+                assert np.allclose([v for v in mine[key] if v is not None], [v for v in f[key] if v is not None],
+                                   rtol=1e-4), (table, row, key)
+            assert np.allclose(mine["p"], f["p"], rtol=1e-3, atol=1e-7), (table, row)
     level = full["level"]
     for row in ("white", "ar1_0.9", "mix_0.995", "drift"):  # the target rows: ≥ 500 Monte-Carlo nulls each
         assert level[row]["runs"] >= 500, (row, level[row])
