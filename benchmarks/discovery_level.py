@@ -218,23 +218,27 @@ def run_one(job: tuple[str, str, int]) -> dict:
     yv = _synthetic(truth, params, delay, ROWS[row][0], seed + VALIDATION_SEED_OFFSET)
     exp_v = Experiment("validation", c["t"], c["u"][:, None], yv[:, None], ("alpha_h",),
                        {"alpha_h": float(yv[0]), "omega_h": 0.0, "omega_t": 0.0}, ("alpha_h",))
-    v0, v1 = _heldout_score(m0, r0, exp_v), _heldout_score(ma, r1, exp_v)
+    (v0, ev0), (v1, ev1) = _heldout_score(m0, r0, exp_v), _heldout_score(ma, r1, exp_v)
     return {"row": row, "kind": kind, "seed": seed, "e0": e0.astype(np.float64), "e1": e1.astype(np.float64),
             "df": len(new), "success0": bool(r0.success), "success1": bool(r1.success), "null_refit": null_refit,
             "effect": float(r1.parameters[new[0]].value), "q0": q[0], "q1": q[1], "v0": v0, "v1": v1,
+            "ev0": ev0, "ev1": ev1,
             "wall": time.perf_counter() - t0}
 
 
-def _heldout_score(model, res, exp) -> float:
-    """Σ MSE/σ² of the free run on a held-out record, initial state fitted (discover's validation score)."""
-    from trms_id.discovery.evaluation import evaluate_splits
+def _heldout_score(model, res, exp) -> tuple[float, np.ndarray]:
+    """(Σ MSE/σ², residual/σ) of the free run on a held-out record, initial state fitted (discover's validation
+    score and the residual it is computed from)."""
+    from trms_id.discovery.evaluation import evaluate_splits, normalised_residuals
 
+    nan = np.full(exp.y.shape[0], np.nan)
     try:
         ev = evaluate_splits(model, res.parameters, {"validation": [exp]}, None, _CACHE["est"])
         v = float(ev.score("validation", {"alpha_h": SIGMA}))
+        e = normalised_residuals(ev, "validation", {"alpha_h": SIGMA})[exp.name][:, 0]
     except Exception:  # noqa: BLE001 — a held-out run that cannot be evaluated is infinitely bad
-        return math.inf
-    return v if math.isfinite(v) else math.inf
+        return math.inf, nan
+    return (v, e.astype(np.float64)) if math.isfinite(v) else (math.inf, nan)
 
 
 # --- statistics on stored runs ---------------------------------------------------------------------
@@ -269,6 +273,31 @@ def heldout_drop(run: Mapping) -> float:
     if not (math.isfinite(v0) and v0 > 0 and math.isfinite(v1)):
         return -math.inf if not math.isfinite(v1) else 0.0
     return 1.0 - v1 / v0
+
+
+def heldout_lr_p(run: Mapping) -> float:
+    """p-value of the default LR statistic on the held-out residuals (nominal vs alternative, nothing refitted):
+    one-sided by construction (a held-out residual sum that grows gives statistic ≤ 0, p = 1)."""
+    from trms_id.analysis.statistics import lr_test
+
+    e0, e1 = run.get("ev0"), run.get("ev1")
+    if e0 is None or not np.all(np.isfinite(e1)):
+        return 1.0
+    if not np.all(np.isfinite(e0)):
+        return 0.0
+    return lr_test({"v": e0}, {"v": e1}, run["df"], **default_config()).p
+
+
+#: decision variants evaluated on the same runs: label -> (run, training LR p) -> the decision's p-value
+DECISIONS: tuple[tuple[str, Any], ...] = (
+    ("LR test and held-out drop ≥ 5 % (discover)", lambda r, p: p if heldout_drop(r) >= 0.05 else 1.0),
+    ("LR test and held-out drop ≥ 2 %", lambda r, p: p if heldout_drop(r) >= 0.02 else 1.0),
+    ("LR test and any held-out drop", lambda r, p: p if heldout_drop(r) > 0.0 else 1.0),
+    ("LR test and held-out LR test", lambda r, p: max(p, heldout_lr_p(r))),
+    ("held-out LR test alone", lambda r, p: heldout_lr_p(r)),
+    ("LR test, held-out LR test and held-out drop ≥ 2 %",
+     lambda r, p: max(p, heldout_lr_p(r)) if heldout_drop(r) >= 0.02 else 1.0),
+)
 
 
 def decision_p(run: Mapping, p: float) -> float:
@@ -353,6 +382,10 @@ def evaluate(runs: list[dict], sensitivity: bool = True) -> dict:
                 "first_seeds": {"p": [float(x) for x in dp[:QUICK[kind]]],
                                 "v0": [_finite_or_none(r["v0"]) for r in rs[:QUICK[kind]]],
                                 "v1": [_finite_or_none(r["v1"]) for r in rs[:QUICK[kind]]]}}
+            if sensitivity and kind in ("null", "power", "strong") and all("ev0" in r for r in rs):
+                for label, rule in DECISIONS:
+                    out.setdefault("decision_sensitivity", {}).setdefault(label, {})[f"{row}/{kind}"] = \
+                        rate([rule(r, p) for r, p in zip(rs, ps)])
         if kind == "null":
             out.setdefault("n_eff", {})[row] = {"estimated_median": _median_n_eff(rs, cfg),
                                                 "true": true_n_eff(ROWS[row][0])}
@@ -543,6 +576,19 @@ def _decision_section(ev: Mapping, m: Mapping) -> list[str]:
         out.append(f"| {info['description']} | {_pct(ev['level'].get(row), False)} | "
                    f"{_pct(d) + mark if d else '—'} | {passes} | {_pct(pw, False)} | "
                    f"{_pct(pw and pw['adjusted'], False)} | {_pct(st, False)} | {_pct(st and st['adjusted'], False)} |")
+    sens = ev.get("decision_sensitivity", {})
+    if sens:
+        cols = list(m["rows"])
+        out += ["", "Decision variants on the same runs (the held-out LR test is the default statistic on the two "
+                "held-out residuals, nothing refitted; one-sided: a held-out error that grows never rejects). Cells: "
+                "level at 1 % / power at s = 3 / power at s = 10, in %.", "",
+                "| decision | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+        for label, d in sens.items():
+            cells = []
+            for c in cols:
+                parts = [d.get(f"{c}/{k}") for k in ("null", "power", "strong")]
+                cells.append(" / ".join("—" if x is None else f"{100 * x['rate']:.1f}" for x in parts))
+            out.append(f"| {label} | " + " | ".join(cells) + " |")
     dl = dec.get("delay", {})
     if dl:
         out += ["", "Real input delay (2 samples, s = 2.7), discover's decision at 1 %: "
