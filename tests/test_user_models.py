@@ -177,3 +177,113 @@ def test_the_delay_candidate_is_never_shorter_than_rk4_can_integrate(substeps):
     assert abs(final_speed(shortest)) < 200.0  # rad/s; the motor's no-load speed is V/K = 80 rad/s
     if substeps == 1:
         assert not abs(final_speed(dt)) < 1e6  # one sample, what the grid used to start from: diverged
+
+
+TWO_LAGS = '''
+from trms_id.models.base import System
+
+
+class TwoLags(System):
+    name = "user.two_lags{suffix}"
+    description = "two first-order lags{what}"
+
+    def equations(self, b, options):
+        x1 = b.state("x1", "m", "first level")
+        x2 = b.state("x2", "m", "second level")
+        u1 = b.input("u1", "m", "first command")
+        u2 = b.input("u2", "m", "second command")
+        t1 = b.parameter("tau1", 1.0, 0.05, 20.0, unit="s")
+        t2 = b.parameter("tau2", 2.0, 0.05, 20.0, unit="s")
+        b.derivative("x1", (u1 - x1) / t1)
+        b.derivative("x2", (u2 - x2) / t2{coupling})
+        b.output("y1", x1, "m", "first sensor")
+        b.output("y2", x2, "m", "second sensor")
+
+
+SYSTEM = TwoLags()
+'''
+
+
+def test_a_failed_nominal_says_where_it_cannot_follow_the_data(tmp_path):
+    """The nominal fit that does not converge is never blamed on an effect, but the report says where the stopped
+    fit cannot follow the data: the record and output that carry the cost, and a residual that follows an input the
+    model does not connect to that output (here the truth drives x2 by u1 as well; the user model does not). The
+    nominal is made to fail by an iteration cap of 2."""
+    import json
+
+    import numpy as np
+
+    from trms_id.reporting.discovery_report import write_discovery
+
+    truth_file, plain_file = tmp_path / "truth.py", tmp_path / "plain.py"
+    truth_file.write_text(TWO_LAGS.format(suffix="_truth", what=", the second also driven by u1",
+                                          coupling=" + 0.8 * u1 / t2"))
+    plain_file.write_text(TWO_LAGS.format(suffix="", what="", coupling=""))
+    truth, plain = ModelSpec(load_system_file(truth_file)), load_system_file(plain_file)
+    sigma = {"y1": 0.01, "y2": 0.01}
+
+    def inputs(k):  # records alternate: u1 steps with u2 at rest, then u2 steps with u1 at rest
+        steps = {"type": "square", "amplitude": 1.0, "frequency": 0.05}
+        rest = {"type": "constant", "value": 0.0}
+        return {"u1": [steps], "u2": [rest]} if k % 2 else {"u1": [rest], "u2": [steps]}
+
+    splits = _splits(truth, {"tau1": 1.5, "tau2": 3.0}, inputs, ("y1", "y2"), sigma, duration=60.0, dt=0.1)
+    spec = ModelSpec(plain)
+    res = discover(spec, spec.build().parameters, splits,
+                   EstimationOptions(shooting_interval=10, noise_sigma=sigma, max_iter=2), DiscoveryOptions(workers=1))
+    assert res.verdict == "nominal_failed" and not res.found, res.verdict
+    d = res.diagnosis
+    assert d is not None
+    assert abs(sum(m.cost_share for m in d.misfits) - 1.0) < 1e-9
+    top = d.misfits[0]
+    assert (top.experiment, top.output) == ("train1", "y2")  # u1 steps: the measured x2 moves, the model's does not
+    first = d.inputs_followed[0]  # the input the model has no path from comes first
+    assert (first.experiment, first.output, first.input, first.connected) == ("train1", "y2", "u1", False)
+    assert first.p_adjusted < 1e-6 and first.max_abs_r > 0.5
+    assert all(f.connected == (f.input != "u1" or f.output != "y2") for f in d.inputs_followed)
+    # and never an input that is at rest in that record
+    assert all(not (f.experiment == "train1" and f.input == "u2") for f in d.inputs_followed)
+    write_discovery(tmp_path / "run", res, plots=False)
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert "## Why the nominal fit fails" in report
+    assert "residual of train1 follows input u1" in report and "no path from u1 to y2" in report
+    doc = json.loads((tmp_path / "run" / "discovery.json").read_text())
+    assert doc["nominal_diagnosis"]["inputs_followed"][0]["input"] == "u1"
+    assert np.isfinite(doc["nominal_diagnosis"]["misfits"][0]["cost_share"])
+
+
+def test_input_paths_follow_states_and_algebraic_equations(tmp_path):
+    """Which inputs can move which outputs, from the equations' sparsity: through states (the two lags: u1 reaches
+    only y1) and through an algebraic variable (the DAE motor: V reaches the current through 0 = V − R·i − K·w)."""
+    from trms_id.discovery.diagnosis import input_paths
+
+    lags = tmp_path / "lags.py"
+    lags.write_text(TWO_LAGS.format(suffix="", what="", coupling=""))
+    assert input_paths(ModelSpec(load_system_file(lags)).build()) == {"y1": {"u1"}, "y2": {"u2"}}
+    coupled = tmp_path / "coupled.py"
+    coupled.write_text(TWO_LAGS.format(suffix="_c", what="", coupling=" + 0.8 * x1 / t2"))
+    assert input_paths(ModelSpec(load_system_file(coupled)).build()) == {"y1": {"u1"}, "y2": {"u1", "u2"}}
+    motor = ModelSpec(load_system_file(MODELS / "motor_dae.py")).build()
+    assert motor.algebraic_names == ("i",)
+    assert input_paths(motor) == {"speed": {"V"}, "current": {"V"}}
+
+
+def test_discover_finds_coulomb_friction_on_a_dae_user_model():
+    """A user model written as a DAE (the motor's current algebraic): the speed is a velocity by its unit, the
+    friction candidates apply, and discover finds the Coulomb friction of the truth with every parameter back."""
+    motor = load_system_file(MODELS / "motor_dae.py")
+    true = {"R": 2.0, "K": 0.05, "J": 1.5e-4, "bv": 2e-4, "fc_w": 80.0}
+    truth = ModelSpec(motor, effects=({"kind": "friction.coulomb", "role": "velocity", "state": "w",
+                                       "viscous": False, "width": 0.5, "upper": 1000.0},))
+    sigma = {"speed": 0.3, "current": 0.01}
+    splits = _splits(truth, true, lambda k: {"V": [
+        {"type": "square", "amplitude": 4.0, "frequency": 0.4},
+        {"type": "multisine", "amplitude": 3.0, "band": [0.1, 5.0], "period": 5.0, "seed": k}]},
+        ("speed", "current"), sigma, duration=5.0, dt=0.004)
+    res = _discover(motor, splits, sigma)
+    assert res.verdict == "found" and res.found[0] == "coulomb@w", (res.verdict, res.found)
+    fitted = res.final_result.parameters.value_dict()
+    for name in ("R", "K", "J", "bv"):
+        assert fitted[name] == pytest.approx(true[name], rel=0.05), name
+    assert fitted["fc_w"] * fitted["J"] == pytest.approx(0.012, rel=0.05)
+    assert res.after.score("validation", sigma) < 2.5  # Σ over two outputs of MSE/σ²: the noise floor is 2

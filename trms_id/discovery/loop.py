@@ -24,6 +24,7 @@ from ..errors import EstimationError, ModelError, TrmsIdError
 from ..estimation import EstimationOptions, Experiment
 from ..params import ParameterSet
 from .acceptance import Baseline, NullRefit, Refit, assess, lr_test, refused, select
+from .diagnosis import diagnose
 from .evaluation import SPLITS, noise_levels, run_residual_tests
 from .options import DiscoveryOptions
 from .ranking import Ranking, rank_candidates, refit_order
@@ -233,7 +234,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     nominal_used = nominal_oc  # the outcome the nominal routes mark as used
 
     def finish(verdict, base, first_base, iterations, accepted, ambiguous="", separating="", unexplained=False,
-               dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None):
+               dropped=(), improvements=(), rule_failures=(), detail="", final_tests=None, diagnosis=None):
         if deferred is not None:  # pragma: no cover - every exit of the first iteration settles it
             deferred[1].cancel()
         runner.close()
@@ -248,7 +249,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps),
             tuple(_routes(route_pairs, nominal_used)),
             tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
-            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail)
+            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail, diagnosis)
 
     if not nominal_oc.usable:
         res = nominal_oc.result
@@ -269,7 +270,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             nominal_oc = replace(nominal_oc, evaluation=empty)
         nb = Baseline(spec, model0, nominal_oc.result, nominal_oc.evaluation, nominal_oc.tests, "nominal fit",
                       sigma) if nominal_oc.result is not None else None
-        return finish("nominal_failed", nb, nb, [], [], detail=why)
+        return finish("nominal_failed", nb, nb, [], [], detail=why,
+                      diagnosis=diagnose(nominal_oc.evaluation, nominal_oc.tests, sigma, model=model0))
 
     base = _baseline(spec, nominal_oc, "nominal fit", sigma)
     first_base = base

@@ -298,7 +298,11 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                 continue
             columns += k
             grid_scores.append((str(shape), float(key)))
-            if best is None or key > best[0]:
+            # The best grid point with the effect's physical sign; only without one, the best of all (then marked
+            # inadmissible and not refitted). A 25 s heater lag scored best at the 20 s grid point with the wrong
+            # sign (a blend beyond the grid point), so the lag was never refitted, though the 60 s point had the
+            # right sign and the refit, which fits the lag itself, starts from any of them (stop 24).
+            if best is None or (cand.admissible_sign, key) > (best[1].admissible_sign, best[0]):
                 best = (key, cand)
         if best is not None:
             c = best[1]

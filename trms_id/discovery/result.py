@@ -10,6 +10,7 @@ from ..analysis.force import ForceResult
 from ..analysis.residuals import Detection
 from ..models.base import Model
 from .acceptance import Refit
+from .diagnosis import NominalDiagnosis
 from .evaluation import SplitEvaluation
 from .options import DiscoveryOptions
 from .ranking import Candidate, Ranking
@@ -119,6 +120,7 @@ class DiscoveryResult:
     nominal_fit_time: float = math.nan
     peak_memory_mb: Mapping[str, float] = field(default_factory=dict)
     detail: str = ""
+    diagnosis: NominalDiagnosis | None = None  # where a failed nominal's misfit sits (verdict nominal_failed only)
 
     @property
     def found(self) -> tuple[str, ...]:

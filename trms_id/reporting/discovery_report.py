@@ -101,6 +101,7 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         "nominal_parameters_at_bounds": list(res.at_bounds),
         "nominal_improvements": list(res.improvements),
         "rule_failures": list(res.rule_failures),
+        "nominal_diagnosis": None if res.diagnosis is None else res.diagnosis.to_dict(),
         "options": res.options.to_dict(),
         "wall_time": res.wall_time,
         "performance": {"wall_time": res.wall_time, "nominal_fit_time": res.nominal_fit_time,
@@ -129,6 +130,11 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         lines += ["", "Nominal parameters at a bound (a sign that the nominal absorbs a missing effect): "
                   + ", ".join(f"{b['name']} = {_fmt(b['value'])} {b['unit']} ({b['bound']} bound)"
                               for b in res.at_bounds) + "."]
+    if res.diagnosis is not None:
+        lines += ["", "## Why the nominal fit fails", "",
+                  "Read from the stopped fit's training free runs — evidence of where the model cannot follow the "
+                  "data, not a discovery (no effect is blamed on a nominal that is not at an optimum):", ""]
+        lines += [f"- {s}." for s in res.diagnosis.sentences()]
     for note in res.improvements:
         lines += ["", f"The nominal improved — {note}. Every gain is measured against the best nominal."]
     for note in res.rule_failures:
