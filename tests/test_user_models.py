@@ -45,17 +45,23 @@ def _discover(system, splits, sigma):
                     DiscoveryOptions(workers=1))
 
 
+MOTOR_SIGMA = {"speed": 0.3, "current": 0.01}
+
+
+def _motor_with_coulomb(motor, true: dict):
+    """Training and validation records of ``motor`` with Coulomb friction on its shaft speed w (T_c = fc_w·J)."""
+    truth = ModelSpec(motor, effects=({"kind": "friction.coulomb", "role": "velocity", "state": "w",
+                                       "viscous": False, "width": 0.5, "upper": 1000.0},))
+    return _splits(truth, true, lambda k: {"V": [
+        {"type": "square", "amplitude": 4.0, "frequency": 0.4},
+        {"type": "multisine", "amplitude": 3.0, "band": [0.1, 5.0], "period": 5.0, "seed": k}]},
+        ("speed", "current"), MOTOR_SIGMA, duration=5.0, dt=0.004)
+
+
 def test_discover_finds_coulomb_friction_on_a_speed_only_motor():
     motor = load_system_file(MODELS / "dc_motor.py")
     true = {"R": 2.0, "L": 0.08, "K": 0.05, "J": 1.5e-4, "bv": 2e-4, "fc_w": 80.0}  # T_c = fc_w·J = 0.012 N·m
-    truth = ModelSpec(motor, effects=({"kind": "friction.coulomb", "role": "velocity", "state": "w",
-                                       "viscous": False, "width": 0.5, "upper": 1000.0},))
-    sigma = {"speed": 0.3, "current": 0.01}
-    splits = _splits(truth, true, lambda k: {"V": [
-        {"type": "square", "amplitude": 4.0, "frequency": 0.4},
-        {"type": "multisine", "amplitude": 3.0, "band": [0.1, 5.0], "period": 5.0, "seed": k}]},
-        ("speed", "current"), sigma, duration=5.0, dt=0.004)
-    res = _discover(motor, splits, sigma)
+    res = _discover(motor, _motor_with_coulomb(motor, true), MOTOR_SIGMA)
     assert res.verdict == "found" and res.found[0] == "coulomb@w", (res.verdict, res.found)
     fitted = res.final_result.parameters.value_dict()
     assert fitted["fc_w"] * fitted["J"] == pytest.approx(0.012, rel=0.05)  # T_c = (T_c/J)·J
@@ -273,17 +279,10 @@ def test_discover_finds_coulomb_friction_on_a_dae_user_model():
     friction candidates apply, and discover finds the Coulomb friction of the truth with every parameter back."""
     motor = load_system_file(MODELS / "motor_dae.py")
     true = {"R": 2.0, "K": 0.05, "J": 1.5e-4, "bv": 2e-4, "fc_w": 80.0}
-    truth = ModelSpec(motor, effects=({"kind": "friction.coulomb", "role": "velocity", "state": "w",
-                                       "viscous": False, "width": 0.5, "upper": 1000.0},))
-    sigma = {"speed": 0.3, "current": 0.01}
-    splits = _splits(truth, true, lambda k: {"V": [
-        {"type": "square", "amplitude": 4.0, "frequency": 0.4},
-        {"type": "multisine", "amplitude": 3.0, "band": [0.1, 5.0], "period": 5.0, "seed": k}]},
-        ("speed", "current"), sigma, duration=5.0, dt=0.004)
-    res = _discover(motor, splits, sigma)
+    res = _discover(motor, _motor_with_coulomb(motor, true), MOTOR_SIGMA)
     assert res.verdict == "found" and res.found[0] == "coulomb@w", (res.verdict, res.found)
     fitted = res.final_result.parameters.value_dict()
     for name in ("R", "K", "J", "bv"):
         assert fitted[name] == pytest.approx(true[name], rel=0.05), name
     assert fitted["fc_w"] * fitted["J"] == pytest.approx(0.012, rel=0.05)
-    assert res.after.score("validation", sigma) < 2.5  # Σ over two outputs of MSE/σ²: the noise floor is 2
+    assert res.after.score("validation", MOTOR_SIGMA) < 2.5  # Σ over two outputs of MSE/σ²: the noise floor is 2
