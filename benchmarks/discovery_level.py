@@ -290,7 +290,7 @@ def heldout_lr_p(run: Mapping) -> float:
 
 #: decision variants evaluated on the same runs: label -> (run, training LR p) -> the decision's p-value
 DECISIONS: tuple[tuple[str, Any], ...] = (
-    ("LR test and held-out drop ≥ 5 % (discover)", lambda r, p: p if heldout_drop(r) >= 0.05 else 1.0),
+    ("LR test and held-out drop ≥ 5 % (discover)", lambda r, p: decision_p(r, p)),
     ("LR test and held-out drop ≥ 2 %", lambda r, p: p if heldout_drop(r) >= 0.02 else 1.0),
     ("LR test and any held-out drop", lambda r, p: p if heldout_drop(r) > 0.0 else 1.0),
     ("LR test and held-out LR test", lambda r, p: max(p, heldout_lr_p(r))),

@@ -169,7 +169,7 @@ def test_the_delay_candidate_is_never_shorter_than_rk4_can_integrate(substeps):
     t = np.arange(0.0, 2.0, dt)
     u = generate({"type": "square", "amplitude": 4.0, "frequency": 2.0}, t, "V")
     integ = IntegratorOptions(method="rk4", substeps=substeps)
-    scales = signal_scales(model, t, u=u[:, None], step=integ.explicit_step(dt))
+    scales = signal_scales(model, t, u=u[:, None], integrator=integ)
     eff = library_for(model, ModelSpec(motor), scales=scales)["delay@V"]
     shortest = eff.grid["delay"][0]
     assert shortest == (pytest.approx(1.25 * dt) if substeps == 1 else pytest.approx(dt))  # one sample when stable

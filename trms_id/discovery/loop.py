@@ -169,9 +169,8 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
         def rescale(x=None) -> EffectLibrary:
             """The default library, grids sized from the data (and a nominal state trajectory ``x`` when given)."""
             try:
-                dt = float(np.median(np.diff(e0.t))) if e0.t.size > 1 else 0.0
                 scales = signal_scales(bare, e0.t, x=x, u=e0.u, y=e0.y, outputs=e0.outputs,
-                                       step=estimation.integrator.explicit_step(dt))
+                                       integrator=estimation.integrator)
                 return library_for(bare, bare_spec, candidates, scales=scales)
             except ModelError as exc:
                 raise EstimationError(f"model.candidates: {exc}") from None

@@ -164,7 +164,8 @@ def _delay_grid(scales: SignalScales) -> tuple[float, ...]:
     if grid[0] >= shortest:
         return grid
     first = float(f"{shortest:.3g}")
-    first = first if first >= shortest else float(f"{shortest * 1.001:.3g}")  # rounded up, never below
+    if first < shortest * (1.0 - 1e-9):  # rounded up, never below (a sample time's float noise is not "below")
+        first = float(f"{shortest * 1.001:.3g}")
     return (first,) + tuple(g for g in grid if g > first)
 
 
@@ -184,23 +185,25 @@ def _refit_itself(option: str, grid: tuple[float, ...]) -> dict:
 def input_delay(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
     """Input transport delay (Padé), scored interpolated (τ_d ∈ [0, τ], τ gridded in sample times) and refitted
     as the Padé delay τ_d itself (:func:`_refit_itself`)."""
+    grid = _delay_grid(scales)
     return _make(f"delay@{inp}", f"input transport delay of {inp}",
                  "residual–input cross-correlation peaking at the delay; to first order a lag",
                  f"{inp} → {inp}(t − τ_d)", {"kind": "input.delay"}, {"role": "input", "input": inp}, ("input", inp),
-                 "delay", acts_on="input", grid={"delay": _delay_grid(scales)},
+                 "delay", acts_on="input", grid={"delay": grid},
                  sign="τ_d ≥ 0 s (scored on [0, τ])",
                  partners={f"lag@{inp}": FAST_STEPS}, overrides=overrides,
-                 refine=_refit_itself("delay", _delay_grid(scales)))
+                 refine=_refit_itself("delay", grid))
 
 
 def input_lag(inp: str, scales: SignalScales = _NO_SCALES, **overrides) -> Effect:
     """First-order input lag, scored interpolated (T ∈ [0, T₀], T₀ gridded in sample times) and refitted as the
     lag T itself (:func:`_refit_itself`)."""
+    grid = _time_grid(scales)
     return _make(f"lag@{inp}", f"first-order lag of input {inp}", "an actuator slower than modelled",
                  f"{inp} → ℓ, dℓ/dt = ({inp} − ℓ)/T", {"kind": "input.lag"}, {"role": "input", "input": inp},
-                 ("input", inp), "lag", acts_on="input", grid={"time_constant": _time_grid(scales)},
+                 ("input", inp), "lag", acts_on="input", grid={"time_constant": grid},
                  sign="T ≥ 0 s (scored on [0, T₀])", partners={f"delay@{inp}": FAST_STEPS}, overrides=overrides,
-                 refine=_refit_itself("time_constant", _time_grid(scales)))
+                 refine=_refit_itself("time_constant", grid))
 
 
 def input_deadzone(inp: str, scales: SignalScales = _NO_SCALES, partners: dict | None = None, **overrides) -> Effect:

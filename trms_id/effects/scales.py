@@ -8,6 +8,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..integrators import IntegratorOptions
 from ..models.base import Model
 
 
@@ -62,7 +63,7 @@ class SignalScales:
 
 def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: np.ndarray | None = None,
                   y: np.ndarray | None = None, outputs: Sequence[str] | None = None,
-                  step: float | None = None) -> SignalScales:
+                  integrator: IntegratorOptions | None = None) -> SignalScales:
     """Scales from one trajectory: smoothed states x (N, nx), inputs u (N, nu), measured outputs y (N, ny').
 
     Parameters
@@ -75,8 +76,8 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
     u : (N, nu) array, optional
     y : (N, k) array, optional
         Measured outputs, columns named by ``outputs`` (default: every model output).
-    step : float, optional
-        Step of the explicit integrator of the fits (s), :attr:`SignalScales.step`.
+    integrator : IntegratorOptions, optional
+        The fits' integrator: its explicit step over the sample time is :attr:`SignalScales.step`.
     """
     t = np.asarray(t, dtype=float)
     rms: dict[str, float] = {}
@@ -111,6 +112,7 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
         if x is None:
             _from_outputs(model, t, np.asarray(y, dtype=float).reshape(t.size, -1), names, rms, peak, rate)
     dt = float(np.median(np.diff(t))) if t.size > 1 else None
+    step = integrator.explicit_step(dt) if integrator is not None and dt else None
     return SignalScales(rms, peak, rate, dt, step)
 
 
