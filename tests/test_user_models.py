@@ -8,7 +8,10 @@ and its fitted value with that truth:
   position were velocities the library had no friction candidate and named a dead-zone of the voltage);
 * a pendulum behind a 50 ms transport delay and a heated block behind a 25 s heater lag, neither on the
   candidates' time grid (before the refit fitted the delay and the lag themselves it blended two grid
-  signals: a lag won over the true delay, and the lag read 25.9 s with an interval that excluded 25 s).
+  signals: a lag won over the true delay, and the lag read 25.9 s with an interval that excluded 25 s);
+* the heated block behind a 100 s delay or a 150 s lag, beyond the grid's longest point (before stop 25 the
+  scored blend weight above 1 read as the wrong sign, the effect was never refitted, and the verdict was
+  ``unexplained``).
 """
 
 from __future__ import annotations
@@ -75,6 +78,21 @@ OFF_GRID = {
               lambda k: {"u": [{"type": "multisine", "amplitude": 2.0, "band": [0.05, 3.0], "period": 10.0,
                                 "seed": k}]},
               {"angle": 0.002}, {"duration": 10.0, "dt": 0.01}, ("delay@u", "tau_d_u")),
+    # a heated block behind a 100 s transport delay, beyond the grid's longest point (60 s): scored there, the
+    # delay's blend weight wants more than the whole grid point, which is no wrong sign (the refit fits the delay)
+    "long_delay": ("heated_block.py", {"kind": "input.delay", "delay": 100.0, "exact": True, "role": "input",
+                                       "input": "duty"},
+                   {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "tau_d_duty": 100.0},
+                   lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01,
+                                        "order": 7, "seed": k}]},
+                   {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("delay@duty", "tau_d_duty")),
+    # ... and behind a 150 s heater lag, beyond the lag's longest grid point as well
+    "long_lag": ("heated_block.py", {"kind": "input.lag", "time_constant": 150.0, "exact": True, "role": "input",
+                                     "input": "duty"},
+                 {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 150.0},
+                 lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01,
+                                      "order": 7, "seed": k}]},
+                 {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("lag@duty", "T_lag_duty")),
     # a heated block behind a 25 s heater lag (grid points 20 s, 60 s)
     "lag": ("heated_block.py", {"kind": "input.lag", "time_constant": 25.0, "exact": True, "role": "input",
                                 "input": "duty"},

@@ -180,20 +180,26 @@ class ScoreTest:
 
     lm: float  # drop of Σ((y−ŷ)/σ)² the admissible Gauss–Newton step gives (χ²_k-like)
     beta: tuple[float, ...]  # Gauss–Newton estimate of the candidate parameters (clipped to bounds)
-    admissible: bool  # unclipped step inside the bounds (physical sign)
+    admissible: bool  # unclipped step inside the physical bounds (the physical sign)
     column: np.ndarray = field(repr=False, compare=False)  # P·J_c·β: the projected output signature
 
 
-def score_test(sens: Sensitivities, lower: np.ndarray, upper: np.ndarray, proj=None) -> ScoreTest:
-    """LM statistic of the candidate columns after projecting out the nominal ones; β clipped to [lower, upper]."""
+def score_test(sens: Sensitivities, lower: np.ndarray, upper: np.ndarray, proj=None,
+               physical_upper: np.ndarray | None = None) -> ScoreTest:
+    """LM statistic of the candidate columns after projecting out the nominal ones; β clipped to [lower, upper].
+
+    ``admissible`` asks whether β lies inside the *physical* bounds: [lower, physical_upper] (default
+    ``upper``). An upper bound that only limits the scored form — the interpolation weight of a delay scored on
+    [0, τ], which the refit replaces by the delay itself — is not physical: an estimate beyond it says "longer
+    than this grid point", not "the wrong sign"."""
     proj = proj or projector(sens.J0)
     r = proj(sens.r)
     Cp = np.column_stack([proj(sens.Jc[:, j]) for j in range(sens.Jc.shape[1])])
     if not np.all(np.isfinite(Cp)) or not np.all(np.isfinite(r)) or np.linalg.norm(Cp) == 0:
         return ScoreTest(0.0, tuple(0.0 for _ in range(sens.Jc.shape[1])), False, np.zeros_like(r))
     beta = np.linalg.lstsq(Cp, r, rcond=None)[0]
-    admissible = bool(np.all((beta >= lower) & (beta <= upper)))
-    if not admissible:
+    admissible = bool(np.all((beta >= lower) & (beta <= (upper if physical_upper is None else physical_upper))))
+    if not np.all((beta >= lower) & (beta <= upper)):
         beta = np.clip(beta, lower, upper)
     fitted = Cp @ beta
     lm = float(r @ r - np.sum((r - fitted) ** 2))

@@ -241,6 +241,7 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
             pa = start_parameters(aug.parameters, params, new, [0.0] * len(new))
             lo = np.array([aug.parameters[k].lower for k in new])
             hi = np.array([aug.parameters[k].upper for k in new])
+            hi_phys = _physical_upper(eff, hi)
             k = len(new)
             cand = Candidate(eff, dict(shape), tuple(new), tuple(0.0 for _ in new), math.nan, math.nan, math.nan,
                              True, np.zeros(0))
@@ -260,8 +261,8 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                         grid_scores.append((str(shape), 0.0))
                         continue  # already in the model (exactly collinear with a nominal column)
                     beta = np.linalg.lstsq(Cp, r, rcond=None)[0]
-                    admissible = bool(np.all((beta >= lo) & (beta <= hi)))
-                    if not admissible:
+                    admissible = bool(np.all((beta >= lo) & (beta <= hi_phys)))
+                    if not np.all((beta >= lo) & (beta <= hi)):
                         beta = np.clip(beta, lo, hi)  # the physical sign is a bound: score the admissible part
                     fitted = Cp @ beta
                     rss1 = float(np.sum((r - fitted) ** 2))
@@ -286,7 +287,8 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                         out_proj = projector(nominal.J0)
                     Jc = candidate_columns(aug, pa.values, new, score_data["experiments"], score_data["x0s"],
                                            score_data["sigma"], score_data.get("integrator"))
-                    st = score_test(Sensitivities(nominal.r, nominal.J0, Jc, tuple(new)), lo, hi, out_proj)
+                    st = score_test(Sensitivities(nominal.r, nominal.J0, Jc, tuple(new)), lo, hi, out_proj,
+                                    physical_upper=hi_phys)
                     cand = replace(cand, estimate=st.beta, admissible_sign=st.admissible, column=st.column,
                                    score=st.lm, score_p=float(stats.chi2.sf(st.lm, k)), ranked_by="output score")
                     key = st.lm
@@ -311,6 +313,18 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
             out.append(replace(c, grid_scores=tuple(grid_scores), partial_r2=r2))
     ranked = _combined_order(out)
     return Ranking(tuple(_confusability(ranked, options.confusable_rho)), columns, tuple(skipped))
+
+
+def _physical_upper(eff: Effect, upper: np.ndarray) -> np.ndarray:
+    """The upper bounds of an effect's scored parameters that are physical; +inf where they only limit the form.
+
+    A delay or lag is scored at a grid point τ as a blend weight on [0, τ] and refitted as the time itself
+    wherever it lies (``refine`` with ``extend``). A weight beyond its upper bound then means "longer than this
+    grid point": a 0.57 s delay of the yaw input, scored at the grid's longest point, was marked as having the
+    wrong sign and never refitted, although the refit would have fitted 0.57 s (mismatch suite, stop 25)."""
+    if eff.refine.get("extend"):
+        return np.full_like(np.asarray(upper, dtype=float), np.inf)
+    return np.asarray(upper, dtype=float)
 
 
 def _combined_order(cands: Sequence[Candidate]) -> list[Candidate]:
