@@ -524,3 +524,16 @@ def test_quick_level_benchmark_matches_the_committed_rows(tmp_path):
         lo, hi = level[row]["ci95"]
         assert lo == pytest.approx(stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)
         assert hi == pytest.approx(stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)
+
+
+def test_an_underflowed_p_value_reads_as_a_bound_not_as_zero():
+    """A likelihood-ratio p below the smallest float is stored as 0.0; the report must not print "p = 0"."""
+    from scipy import stats
+
+    from trms_id.analysis.statistics import format_p
+
+    p = float(stats.chi2.sf(5000.0, 1))  # far below 1e-308: underflows
+    assert p == 0.0
+    assert format_p(p) == "< 1e-300"
+    assert format_p(3.2e-164) == "3.2e-164" and format_p(0.0123) == "0.0123"
+    assert format_p(None) == "—" and format_p(float("nan")) == "—"

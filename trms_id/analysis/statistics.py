@@ -679,6 +679,16 @@ def adjust(p: float | Sequence[float], m: int | None = None, method: str = "bonf
     return float(out[0]) if scalar else out
 
 
+def format_p(p: float, spec: str = ".3g") -> str:
+    """A p-value as text: ``"< 1e-300"`` where it underflowed to 0 (a float cannot hold it, and "p = 0" reads as
+    an impossibility), ``"—"`` where there is none."""
+    if p is None or not isinstance(p, (int, float, np.floating)) or math.isnan(p):
+        return "—"
+    if p < 1e-300:
+        return "< 1e-300"
+    return format(float(p), spec)
+
+
 # --- thresholds ------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)

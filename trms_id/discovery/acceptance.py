@@ -27,7 +27,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from ..analysis.statistics import AcceptanceThresholds, LRTest
+from ..analysis.statistics import AcceptanceThresholds, LRTest, format_p
 from ..models.base import Model
 from .evaluation import SplitEvaluation, normalised_residuals, total_q
 from .options import DiscoveryOptions
@@ -214,7 +214,7 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
         reasons.append(f"validation error dropped by {100 * drop:.1f} % on {improved}/{len(per_before)} "
                        f"experiments (needs ≥ {100 * options.min_improvement:.0f} % on most)")
     if not lr_adj < options.alpha:
-        reasons.append(f"likelihood-ratio test not significant (p = {lr_adj:.3g} after correcting for "
+        reasons.append(f"likelihood-ratio test not significant (p = {format_p(lr_adj)} after correcting for "
                        f"{n_tests} columns scored)")
     if not ok_params:
         reasons.append("effect parameter at a bound or without a finite confidence interval")
@@ -294,7 +294,7 @@ def select(refits: Sequence[Refit], options: DiscoveryOptions,
 
     def failure(r: Refit) -> str:
         return (f"decoy {r.candidate.effect.name} ({r.candidate.effect.title}) would have been accepted "
-                f"(validation drop {100 * r.val_drop:.1f} %, LR p = {r.lr_p_adjusted:.3g}): a failure of the rules; "
+                f"(validation drop {100 * r.val_drop:.1f} %, LR p = {format_p(r.lr_p_adjusted)}): a failure of the rules; "
                 "refused")
 
     if not real:

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from ..analysis.statistics import format_p
 from ..models.base import Model
 from .evaluation import SplitEvaluation
 
@@ -57,7 +58,7 @@ class InputFollowed:
                 if not self.connected else
                 f"the model's response of {self.output} to {self.input} is not the data's")
         return (f"the {self.output} residual of {self.experiment} follows input {self.input} (max |r_ue| = "
-                f"{self.max_abs_r:.2f}, p = {self.p_adjusted:.2g} after Bonferroni): {what}")
+                f"{self.max_abs_r:.2f}, p = {format_p(self.p_adjusted, '.2g')} after Bonferroni): {what}")
 
     def to_dict(self) -> dict:
         return {"experiment": self.experiment, "output": self.output, "input": self.input,

@@ -318,11 +318,14 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
 def _physical_upper(eff: Effect, upper: np.ndarray) -> np.ndarray:
     """The upper bounds of an effect's scored parameters that are physical; +inf where they only limit the form.
 
-    A delay or lag is scored at a grid point τ as a blend weight on [0, τ] and refitted as the time itself
-    wherever it lies (``refine`` with ``extend``). A weight beyond its upper bound then means "longer than this
-    grid point": a 0.57 s delay of the yaw input, scored at the grid's longest point, was marked as having the
-    wrong sign and never refitted, although the refit would have fitted 0.57 s (mismatch suite, stop 25)."""
-    if eff.refine.get("extend"):
+    Some effects are scored in a form tied to their grid point and refitted in another that fits the shape
+    itself (:attr:`Effect.refine`). A delay or lag is scored at τ on [0, τ] and refitted as the time wherever it
+    lies (``extend``); an input saturation is scored as the share κ ∈ [0, 1] of the input beyond the grid level
+    that it removes and refitted as a clip at a free level (``exact``). An estimate above such a bound means
+    "longer than this grid point" or "a lower level", not the wrong sign: a heated block behind a 100 s delay,
+    scored at the grid's longest point (60 s), was marked inadmissible and never refitted, and read
+    ``unexplained`` (stop 25)."""
+    if eff.refine.get("extend") or eff.refine.get("exact"):
         return np.full_like(np.asarray(upper, dtype=float), np.inf)
     return np.asarray(upper, dtype=float)
 

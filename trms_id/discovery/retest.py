@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from ..analysis.statistics import format_p
 from ..estimation import EstimationOptions, Experiment
 from .acceptance import Baseline, lr_test
 from .evaluation import SplitEvaluation
@@ -98,7 +99,7 @@ def retest_additions(additions: Sequence[Addition], current: Baseline, splits: M
         drop = 1.0 - val_with / val_without if val_without > 0 else 0.0
         reasons = []
         if not lr_adj < options.alpha:
-            reasons.append(f"likelihood-ratio test no longer significant (p = {lr_adj:.3g} after Bonferroni)")
+            reasons.append(f"likelihood-ratio test no longer significant (p = {format_p(lr_adj)} after Bonferroni)")
         if not (drop >= options.min_improvement and improved * 2 > len(per_with)):
             reasons.append(f"validation error with it only {100 * drop:.1f} % lower on {improved}/{len(per_with)} "
                            f"experiments (needs ≥ {100 * options.min_improvement:.0f} % on most)")

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..analysis.statistics import format_p
 from ..discovery import SPLITS, DiscoveryResult
 from ..discovery.ranking import force_target, weak_blocks
 from ..discovery.verdicts import plain, verdict as verdict_of
@@ -173,9 +174,9 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in d["candidates"]:
         lines.append(f"| {c['rank']} | {c['name']} {c['title']} | {c['shape'] or '—'} | {_fmt(c.get('score'))} "
-                     f"[{_fmt(c.get('rank_score'))}] | {_fmt(c.get('score_p_value'))} | {_fmt(c['partial_r2'])} "
+                     f"[{_fmt(c.get('rank_score'))}] | {format_p(c.get('score_p_value'))} | {_fmt(c['partial_r2'])} "
                      f"[{_fmt(c.get('rank_force'))}] | {_fmt(c.get('heldout_delta_score'))} | "
-                     f"{_fmt(c.get('lr_p_adjusted'))} | "
+                     f"{format_p(c.get('lr_p_adjusted'))} | "
                      f"{'yes' if c.get('accepted') else ('no' if 'accepted' in c else 'not refitted')} | "
                      f"{', '.join(c['confusable_partners']) or '—'} |")
     lines.append("")
@@ -193,7 +194,7 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         # site effects (the TRMS, the gyro) name their site; role effects name the role and signal they bind to
         where = f"at site `{a['site']}`" if a.get("site") else f"as a {term.get('role', 'role')} term on `{target}`"
         lines.append(f"- equation: `{a['equation']}`, enters {where}: `{a['term']}`")
-        lines.append(f"- validation error drop {100 * a['val_drop']:.1f} %, LR test p = {_fmt(a['lr_p_adjusted'])}")
+        lines.append(f"- validation error drop {100 * a['val_drop']:.1f} %, LR test p = {format_p(a['lr_p_adjusted'])}")
         for p in a["parameters"]:
             iv = p.get("interval95")
             lines.append(f"- {p['name']} = {_fmt(p['value'])} {p['unit']}, 95 % CI "
@@ -210,12 +211,12 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
                       "", "| iteration | effect | LR statistic | p (adj.) | validation drop | kept | why dropped |",
                       "|---|---|---|---|---|---|---|"]
             for r in retests:
-                lines.append(f"| {r['iteration']} | {r['name']} | {_fmt(r['lr_stat'])} | {_fmt(r['lr_p_adjusted'])} | "
+                lines.append(f"| {r['iteration']} | {r['name']} | {_fmt(r['lr_stat'])} | {format_p(r['lr_p_adjusted'])} | "
                              f"{100 * r['val_drop']:.1f} % | {'yes' if r['kept'] else '**dropped**'} | "
                              f"{'; '.join(r['reasons']) or '—'} |")
         if d.get("dropped"):
             lines += ["", "Dropped: " + ", ".join(f"{x['name']} (iteration {x['iteration']}, LR = {_fmt(x['lr_stat'])}, "
-                                                  f"p = {_fmt(x['lr_p_adjusted'])})" for x in d["dropped"]) + "."]
+                                                  f"p = {format_p(x['lr_p_adjusted'])})" for x in d["dropped"]) + "."]
     lines += ["", "## Nominal parameters before and after", "", "| parameter | before | after | unit |", "|---|---|---|---|"]
     pb, pa = d["nominal_parameters"]["before"], d["nominal_parameters"]["after"]
     for name, v in pb.items():
