@@ -71,6 +71,16 @@ def test_discover_finds_coulomb_friction_on_a_speed_only_motor():
     assert fitted["bv"] == pytest.approx(true["bv"], rel=0.2)  # no longer absorbing the friction
 
 
+def _heated_block(kind: str, time: float):
+    """An OFF_GRID case: the heated block behind a heater delay or lag of ``time`` seconds, PRBS duty at 2 s."""
+    option, param = {"delay": ("delay", "tau_d_duty"), "lag": ("time_constant", "T_lag_duty")}[kind]
+    return ("heated_block.py", {"kind": f"input.{kind}", option: time, "exact": True, "role": "input", "input": "duty"},
+            {"a": 0.12, "tau": 240.0, "T_amb": 21.0, param: time},
+            lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01, "order": 7,
+                                 "seed": k}]},
+            {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, (f"{kind}@duty", param))
+
+
 OFF_GRID = {
     # a pendulum behind a 50 ms transport delay (grid points 10, 30, 100 ms …)
     "delay": ("pendulum.py", {"kind": "input.delay", "delay": 0.05, "exact": True, "role": "input", "input": "u"},
@@ -78,28 +88,12 @@ OFF_GRID = {
               lambda k: {"u": [{"type": "multisine", "amplitude": 2.0, "band": [0.05, 3.0], "period": 10.0,
                                 "seed": k}]},
               {"angle": 0.002}, {"duration": 10.0, "dt": 0.01}, ("delay@u", "tau_d_u")),
-    # a heated block behind a 100 s transport delay, beyond the grid's longest point (60 s): scored there, the
-    # delay's blend weight wants more than the whole grid point, which is no wrong sign (the refit fits the delay)
-    "long_delay": ("heated_block.py", {"kind": "input.delay", "delay": 100.0, "exact": True, "role": "input",
-                                       "input": "duty"},
-                   {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "tau_d_duty": 100.0},
-                   lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01,
-                                        "order": 7, "seed": k}]},
-                   {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("delay@duty", "tau_d_duty")),
-    # ... and behind a 150 s heater lag, beyond the lag's longest grid point as well
-    "long_lag": ("heated_block.py", {"kind": "input.lag", "time_constant": 150.0, "exact": True, "role": "input",
-                                     "input": "duty"},
-                 {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 150.0},
-                 lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01,
-                                      "order": 7, "seed": k}]},
-                 {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("lag@duty", "T_lag_duty")),
     # a heated block behind a 25 s heater lag (grid points 20 s, 60 s)
-    "lag": ("heated_block.py", {"kind": "input.lag", "time_constant": 25.0, "exact": True, "role": "input",
-                                "input": "duty"},
-            {"a": 0.12, "tau": 240.0, "T_amb": 21.0, "T_lag_duty": 25.0},
-            lambda k: {"duty": [{"type": "prbs", "amplitude": 0.5, "offset": 0.5, "frequency": 0.01, "order": 7,
-                                 "seed": k}]},
-            {"temp": 0.05}, {"duration": 1500.0, "dt": 2.0, "x0": {"T": 21.0}}, ("lag@duty", "T_lag_duty")),
+    "lag": _heated_block("lag", 25.0),
+    # ... behind a 100 s transport delay or a 150 s heater lag, beyond the grid's longest point (60 s): scored
+    # there, the blend weight wants more than the whole grid point, which is no wrong sign (the refit fits the time)
+    "long_delay": _heated_block("delay", 100.0),
+    "long_lag": _heated_block("lag", 150.0),
 }
 
 
