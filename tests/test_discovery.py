@@ -782,3 +782,28 @@ def test_refit_workers_and_the_loop_run_one_blas_thread_while_the_pool_shares_th
         assert _blas_threads() == before
         with FitRunner(1) as runner, single_blas_thread(runner.parallel):
             assert _blas_threads() == before
+
+
+def test_only_physical_bounds_decide_a_scored_candidates_sign():
+    """A scored estimate beyond a bound that only limits the scored form (a delay longer than its grid point) keeps
+    the candidate admissible and is scored clipped; below the physical lower bound it is inadmissible."""
+    from trms_id.analysis.score import Sensitivities, score_test
+
+    rng = np.random.default_rng(3)
+    J0, c = rng.normal(size=(400, 2)), rng.normal(size=(400, 1))
+    lo, hi = np.array([0.0]), np.array([1.0])
+    for beta, phys, admissible in ((2.5, hi, False), (2.5, np.array([np.inf]), True), (-2.5, np.array([np.inf]), False),
+                                   (0.5, hi, True)):
+        sens = Sensitivities(c[:, 0] * beta + 0.01 * rng.normal(size=400), J0, c)
+        st = score_test(sens, lo, hi, physical_upper=phys)
+        assert st.admissible is admissible, (beta, phys)
+        assert lo[0] <= st.beta[0] <= hi[0]  # always scored inside the scored bounds
+        assert st.beta[0] == pytest.approx(float(np.clip(beta, 0.0, 1.0)), abs=0.02)
+    from trms_id.discovery.ranking import _physical_upper
+    from trms_id.effects import generic as g
+
+    one = np.array([1.0])
+    for eff in (g.input_delay("u"), g.input_lag("u"), g.input_saturation("u")):  # refitted as the shape itself
+        assert np.isinf(_physical_upper(eff, one)).all(), eff.name
+    for eff in (g.overflow("h"), g.coulomb_friction("v"), g.input_deadzone("u")):  # their bounds are physics
+        assert (_physical_upper(eff, one) == one).all(), eff.name
