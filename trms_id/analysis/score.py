@@ -184,6 +184,19 @@ class ScoreTest:
     column: np.ndarray = field(repr=False, compare=False)  # P·J_c·β: the projected output signature
 
 
+def bounded_estimate(beta: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                     physical_upper: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+    """(β clipped to [lower, upper], whether the unclipped β lies inside the physical bounds [lower, physical_upper]).
+
+    The physical sign is a bound, so only the admissible part of a step is scored. ``physical_upper`` (default
+    ``upper``) is +inf where the upper bound only limits the scored form (see :func:`score_test`)."""
+    top = upper if physical_upper is None else physical_upper
+    admissible = bool(np.all((beta >= lower) & (beta <= top)))
+    if not np.all((beta >= lower) & (beta <= upper)):
+        beta = np.clip(beta, lower, upper)
+    return beta, admissible
+
+
 def score_test(sens: Sensitivities, lower: np.ndarray, upper: np.ndarray, proj=None,
                physical_upper: np.ndarray | None = None) -> ScoreTest:
     """LM statistic of the candidate columns after projecting out the nominal ones; β clipped to [lower, upper].
@@ -197,10 +210,7 @@ def score_test(sens: Sensitivities, lower: np.ndarray, upper: np.ndarray, proj=N
     Cp = np.column_stack([proj(sens.Jc[:, j]) for j in range(sens.Jc.shape[1])])
     if not np.all(np.isfinite(Cp)) or not np.all(np.isfinite(r)) or np.linalg.norm(Cp) == 0:
         return ScoreTest(0.0, tuple(0.0 for _ in range(sens.Jc.shape[1])), False, np.zeros_like(r))
-    beta = np.linalg.lstsq(Cp, r, rcond=None)[0]
-    admissible = bool(np.all((beta >= lower) & (beta <= (upper if physical_upper is None else physical_upper))))
-    if not np.all((beta >= lower) & (beta <= upper)):
-        beta = np.clip(beta, lower, upper)
+    beta, admissible = bounded_estimate(np.linalg.lstsq(Cp, r, rcond=None)[0], lower, upper, physical_upper)
     fitted = Cp @ beta
     lm = float(r @ r - np.sum((r - fitted) ** 2))
     return ScoreTest(max(lm, 0.0) if math.isfinite(lm) else 0.0, tuple(float(b) for b in beta), admissible, fitted)

@@ -137,7 +137,6 @@ def diagnose(evaluation: SplitEvaluation | None, tests: Mapping[str, Any], sigma
     every (record, output, input) tested. With ``model``, each finding says whether the model has a path from that
     input to that output (:func:`input_paths`); findings without one come first.
     """
-    paths = input_paths(model) if model is not None else None
     if evaluation is None:
         return None
     recs = evaluation.records.get("train", {})
@@ -156,6 +155,7 @@ def diagnose(evaluation: SplitEvaluation | None, tests: Mapping[str, Any], sigma
         return None
     misfits = tuple(sorted((Misfit(n, o, c / total, m, m0) for n, o, c, m, m0 in parts),
                            key=lambda m: -m.cost_share))
+    paths = input_paths(model) if model is not None else None
     ps = [(key, inp, p, t) for key, t in tests.items() for inp, p in t.xcorr_p.items()
           if p is not None and math.isfinite(p)]
     m = max(len(ps), 1)

@@ -29,7 +29,8 @@ from scipy import stats
 
 from ..analysis.accumulate import accumulate
 from ..analysis.force import ForceResult, explicit_rhs
-from ..analysis.score import Sensitivities, candidate_columns, output_sensitivities, projector, score_test
+from ..analysis.score import (Sensitivities, bounded_estimate, candidate_columns, output_sensitivities,
+                              projector, score_test)
 from ..effects import Effect, EffectLibrary
 from ..errors import ModelError, TrmsIdError
 from ..models.base import Model
@@ -260,10 +261,7 @@ def rank_candidates(spec: ModelSpec, model: Model, params: ParameterSet, force: 
                     if np.linalg.norm(Cp) <= 1e-6 * np.linalg.norm(C):
                         grid_scores.append((str(shape), 0.0))
                         continue  # already in the model (exactly collinear with a nominal column)
-                    beta = np.linalg.lstsq(Cp, r, rcond=None)[0]
-                    admissible = bool(np.all((beta >= lo) & (beta <= hi_phys)))
-                    if not np.all((beta >= lo) & (beta <= hi)):
-                        beta = np.clip(beta, lo, hi)  # the physical sign is a bound: score the admissible part
+                    beta, admissible = bounded_estimate(np.linalg.lstsq(Cp, r, rcond=None)[0], lo, hi, hi_phys)
                     fitted = Cp @ beta
                     rss1 = float(np.sum((r - fitted) ** 2))
                     r2 = max(0.0, 1.0 - rss1 / rss0) if rss0 > 0 else 0.0
