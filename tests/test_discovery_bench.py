@@ -306,6 +306,16 @@ def test_quick_comparison_reports_drift(tmp_path):
     assert any("c1: verdict" in d for d in diffs) and any("c2: not in" in d for d in diffs)
 
 
+def test_the_quick_commands_compare_with_the_committed_result_files():
+    """`run.py --quick` and `regenerate.py --quick` compared with the result *stem* (no .json) and reported "no
+    committed results to compare with" for every suite, so both always exited 1."""
+    for suite in bench_run.SUITES:
+        path = bench_run.committed_results(suite)
+        assert path.suffix == ".json" and path.is_file(), path
+        doc = json.loads(path.read_text())
+        assert bench_run.compare_with_committed(doc, path) == []  # the committed records agree with themselves
+
+
 # --- committed results -----------------------------------------------------------------------------------------
 
 COMMITTED = sorted(HERE.glob("results_*.json"))
@@ -348,7 +358,7 @@ def test_overview_is_the_rendering_of_the_committed_results():
 def test_quick_generic_subset_reproduces_the_committed_cases(tmp_path):
     """The drift check of the benchmarks (CI): the quick subset of the generic suite (three user-model cases,
     ~1 min on an idle machine) gives the verdict, named effects and top-1 candidate committed for those cases."""
-    committed = bench_run.result_paths("generic", False).with_suffix(".json")
+    committed = bench_run.committed_results("generic")
     if not committed.is_file():
         pytest.fail("benchmarks/discovery/results_generic.json is not committed")
     doc = bench_run.run_suite("generic", quick=True, workers=1, cache=tmp_path / "cache", out=tmp_path,

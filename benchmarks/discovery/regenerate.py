@@ -94,7 +94,7 @@ def main(argv=None) -> int:
         if args.quick or args.check:
             doc = bench_run.run_suite(suite, quick=args.quick, workers=args.workers,
                                       out=Path(tempfile.mkdtemp(prefix=f"check_{suite}_")))
-            diffs = bench_run.compare_with_committed(doc, bench_run.result_paths(suite, False))
+            diffs = bench_run.compare_with_committed(doc, bench_run.committed_results(suite))
             for d in diffs:
                 print(f"  drift {suite}: {d}")
             rc = max(rc, 1 if diffs else 0)

@@ -37,6 +37,12 @@ def result_paths(suite: str, quick: bool, out: Path | None = None) -> Path:
     return base / f"results_{suite}"
 
 
+def committed_results(suite: str) -> Path:
+    """The committed result file of a suite (``results_<suite>.json`` next to this script), which the quick
+    subsets are compared with."""
+    return result_paths(suite, False).with_suffix(".json")
+
+
 def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, workers: int = 2,
               cache: Path | None = None, out: Path | None = None, command: str = "", note: str = "",
               verbose: bool = True, from_cache: bool = False) -> dict:
@@ -145,7 +151,7 @@ def main(argv=None) -> int:
         print(f"== {suite}: " + ", ".join(f"{k} {v['value']:.3f} ({'met' if v['pass'] else 'NOT met'})"
                                          for k, v in checks.items()), flush=True)
         if args.quick:
-            diffs = compare_with_committed(doc, result_paths(suite, False))
+            diffs = compare_with_committed(doc, committed_results(suite))
             for d in diffs:
                 print(f"  drift: {d}")
             rc = max(rc, 1 if diffs else 0)
