@@ -593,6 +593,16 @@ def test_verdict_vocabulary_is_the_one_source():
         verdict("maybe")
 
 
+def test_an_effect_accepted_at_two_grid_points_is_named_with_each_shape():
+    """A friction added again at a narrower width in a later iteration is not headlined as the same name twice."""
+    from trms_id.discovery.verdicts import accepted_labels, headline, plain
+
+    labels = accepted_labels(("coulomb@w2", "T2", "coulomb@w2"), ({"width": 0.2894}, {}, {"width": 0.08683}))
+    assert labels == ("coulomb@w2 (width 0.289)", "T2", "coulomb@w2 (width 0.0868)")
+    assert plain(headline("found", labels)) == "found: coulomb@w2 (width 0.289), T2, coulomb@w2 (width 0.0868)"
+    assert accepted_labels(("T1h", "T2"), ({"width": 0.01}, {})) == ("T1h", "T2")  # one each: the names alone
+
+
 def test_discover_command_prints_the_verdict_it_writes(tmp_path, capsys):
     """The CLI prints the same headline discovery.json and status.json carry, and exits with the verdict's code;
     an impossible option is exit 2 naming it, before anything runs."""

@@ -117,7 +117,8 @@ def test_base_config_fits(ws, tmp_path, capsys):
 def test_widened_bounds_reach_the_evaluation(ws, tmp_path, capsys, change, name, upper):
     code, err, out = _fit(ws, tmp_path, capsys, change)
     assert code in (0, 1), err  # a finished fit (converged or not), never a ConfigError after the solve
-    assert _status(out)["status"] in ("converged", "failed")
+    # (unreliable where the fit follows the 50 ms RK4 step that also generated these records: step_dependent)
+    assert _status(out)["status"] in ("converged", "unreliable", "failed")
     res = json.loads((out / "result.json").read_text())
     assert "h" in res["evaluation"]["train"] and "h2" in res["evaluation"]["validation"]
     row = next(r for r in res["parameters"] if r["name"] == name)

@@ -411,3 +411,32 @@ def test_noise_variance_and_divergence_helpers():
     assert diverged(y, y * 100.0)
     assert diverged(y, np.where(t > 5, np.nan, y))
     assert diverged(y, None)
+
+
+@pytest.mark.parametrize("time_constant, flagged", [(0.1 / 2.7, True), (1.0, False)])
+def test_a_fit_that_follows_the_integrators_discretisation_is_flagged(time_constant, flagged):
+    """A first-order lag fitted to records of its own RK4 run at one step per sample, with λ·h = −2.7 (RK4 is
+    stable there but follows the ODE badly): the fit "succeeds" at the truth, yet halving the step changes
+    the free run far beyond the noise — the fit is the integrator's, not the model's (a two-mass drive's
+    nominal reached such a point, stop 26). At λ·h = −0.1 the same check stays silent."""
+    from trms_id.estimation import Experiment, estimate
+    from trms_id.integrators import IntegratorOptions
+
+    model = build_model(load_system_file(Path(__file__).resolve().parent / "models" / "first_order.py"))
+    coarse = IntegratorOptions(method="rk4", substeps=1)
+    truth = {"K": 2.0, "T": time_constant, "b": 0.0}
+    ds = make_synthetic(model, inputs={"u": [{"type": "square", "amplitude": 1.0, "frequency": 0.5}]},
+                        true_params=truth, duration=6.0, dt=0.1, integrator=coarse,
+                        noise={"y": {"sigma": 0.002}}, seed=4, name="lag")
+    params = model.parameters.with_values(truth)
+    for p in ("T", "b"):
+        params = params.updated(p, vary=False)
+    exp = Experiment("lag", ds.t, ds.columns(["u"]), ds.columns(["y"]), ("y",), {"x": 0.0}, ())
+    res = estimate(model, [exp], params.with_values({"K": 1.5}),
+                   EstimationOptions(integrator=coarse, noise_sigma={"y": 0.002}))
+    assert res.success and res.parameters["K"].value == pytest.approx(2.0, rel=1e-2)
+    kinds = [f.kind for f in res.diagnostics.findings]
+    assert ("step_dependent" in kinds) is flagged, res.diagnostics.findings
+    if flagged:
+        msg = next(f.message for f in res.diagnostics.findings if f.kind == "step_dependent")
+        assert "1 → 2 substeps" in msg and "raise estimation.integrator.substeps" in msg

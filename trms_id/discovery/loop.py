@@ -54,8 +54,10 @@ def _at_bounds(result) -> list[dict]:
 def _route(label: str, oc: FitOutcome, used: bool = False) -> NominalRoute:
     res = oc.result
     cost = float(res.cost) if res is not None and math.isfinite(float(res.cost)) else None
-    return NominalRoute(label, cost, bool(res is not None and res.success),
-                        str(res.status) if res is not None else "error", oc.wall_time, used, oc.error)
+    status = str(res.status) if res is not None else "error"
+    if oc.ok and oc.step_dependent:
+        status += " (step-dependent: not used)"
+    return NominalRoute(label, cost, bool(res is not None and res.success), status, oc.wall_time, used, oc.error)
 
 
 def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
@@ -255,9 +257,14 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         if not nominal_oc.ok:
             why = nominal_oc.error
         elif not res.success:
-            why = f"the solver stopped with {res.status} (continuation and multistart did not converge either)"
+            why = f"the solver stopped with {res.status}"
+            artefacts = [oc.step_dependent for _, oc in route_pairs if oc.ok and oc.result.success and oc.step_dependent]
+            why += (f"; the routes that converged reached fits that depend on the integration step "
+                    f"({artefacts[0]})" if artefacts else " (continuation and multistart did not converge either)")
         elif not math.isfinite(float(res.cost)):
             why = "non-finite training cost"
+        elif nominal_oc.step_dependent:
+            why = nominal_oc.step_dependent
         else:
             why = "non-finite free-run residuals on the training data"
         steps.extend(StepRecord(s, "skipped", "the nominal fit failed") for s in

@@ -62,9 +62,16 @@ class FitOutcome:
 
     @property
     def usable(self) -> bool:
-        """Converged, with a finite training cost and finite training free runs."""
+        """Converged, with a finite training cost and finite training free runs that do not depend on the
+        integration step (:func:`~trms_id.estimation.diagnostics.step_findings`)."""
         return (self.ok and bool(self.result.success) and math.isfinite(float(self.result.cost))
-                and self.evaluation is not None and self.evaluation.finite("train"))
+                and self.evaluation is not None and self.evaluation.finite("train") and not self.step_dependent)
+
+    @property
+    def step_dependent(self) -> str | None:
+        """The message of the first ``step_dependent`` finding of the fit, or None."""
+        diag = getattr(self.result, "diagnostics", None) if self.result is not None else None
+        return next((f.message for f in getattr(diag, "findings", ()) if f.kind == "step_dependent"), None)
 
 
 def run_fit_job(job: FitJob) -> FitOutcome:

@@ -16,7 +16,7 @@ from .options import DiscoveryOptions
 from .ranking import Candidate, Ranking
 from .retest import Retest
 from .spec import ModelSpec
-from .verdicts import headline, verdict as verdict_of
+from .verdicts import accepted_labels, headline, verdict as verdict_of
 
 
 @dataclass(frozen=True)
@@ -147,7 +147,8 @@ class DiscoveryResult:
 
     @property
     def headline(self) -> str:
-        return headline(self.verdict, self.found, self.ambiguous, self.separating, self.detail)
+        labels = accepted_labels(self.found, [r.candidate.shape for r in self.accepted])
+        return headline(self.verdict, labels, self.ambiguous, self.separating, self.detail)
 
     @property
     def exit_code(self) -> int:

@@ -26,7 +26,7 @@ Exit code 2 stays what it is for every command: bad configuration or data (nothi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,20 @@ def verdict(code: str) -> Verdict:
         return VERDICTS[code]
     except KeyError:
         raise KeyError(f"unknown discovery verdict {code!r} (verdicts: {', '.join(VERDICTS)})") from None
+
+
+def accepted_labels(names: Sequence[str], shapes: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    """The accepted effects as the headline names them: each by its name, with its grid point where the same
+    effect was accepted at two (a Coulomb friction added again at a narrower smoothing width in a later
+    iteration, because the shape lies between grid points), so the headline never reads "found: coulomb@w2,
+    coulomb@w2" (a two-mass drive probe, stop 26)."""
+    out = []
+    for name, shape in zip(names, shapes):
+        if list(names).count(name) > 1 and shape:
+            out.append(f"{name} ({', '.join(f'{k} {v:.3g}' if isinstance(v, float) else f'{k} {v}' for k, v in shape.items())})")
+        else:
+            out.append(name)
+    return tuple(out)
 
 
 def headline(code: str, found: Sequence[str] = (), ambiguous: Sequence[str] = (), separating: str = "",

@@ -72,7 +72,9 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
     t : (N,) array
         Sample times (s).
     x : (N, nx) array, optional
-        State trajectory (e.g. discovery's smoothed x̂); gives state RMS/peak and RMS of dx/dt.
+        State trajectory (e.g. discovery's smoothed x̂ or the nominal's free run); gives state RMS/peak and RMS
+        of dx/dt — except for the states ``y`` measures and the velocities of measured positions, which are
+        sized from ``y`` (:func:`_from_outputs`).
     u : (N, nu) array, optional
     y : (N, k) array, optional
         Measured outputs, columns named by ``outputs`` (default: every model output).
@@ -109,8 +111,11 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
     if y is not None:
         names = tuple(outputs) if outputs is not None else model.output_names
         put(names, y)
-        if x is None:
-            _from_outputs(model, t, np.asarray(y, dtype=float).reshape(t.size, -1), names, rms, peak, rate)
+        # What the record measures is sized from the record, also beside a model trajectory: a nominal fit can
+        # leave an unmeasured velocity chattering at the integrator's stability limit while its measured position
+        # fits (a two-mass drive's load speed read RMS 9e4 rad/s against 1.6 from d(load angle)/dt), and a
+        # friction width sized from that (74 rad/s) could not be found (stop 26).
+        _from_outputs(model, t, np.asarray(y, dtype=float).reshape(t.size, -1), names, rms, peak, rate)
     dt = float(np.median(np.diff(t))) if t.size > 1 else None
     step = integrator.explicit_step(dt) if integrator is not None and dt else None
     return SignalScales(rms, peak, rate, dt, step)
@@ -118,11 +123,11 @@ def signal_scales(model: Model, t: np.ndarray, x: np.ndarray | None = None, u: n
 
 def _from_outputs(model: Model, t: np.ndarray, y: np.ndarray, names: Sequence[str], rms: dict, peak: dict,
                   rate: dict) -> None:
-    """Without a state trajectory: states an output equals, and velocities as d(position)/dt.
+    """States an output equals, and velocities as d(position)/dt, from the record (over any model trajectory).
 
-    A velocity's RMS is the RMS of the measured position's finite-difference derivative (dq/dt = v
-    exactly); the position's rate scale is the same number. Noise adds σ·√2/dt to that RMS, which is
-    small against any velocity a record worth fitting contains.
+    A velocity's RMS is the RMS of the measured position's derivative (dq/dt = v exactly), a local quadratic
+    (Savitzky–Golay) fit over :data:`DERIVATIVE_WINDOW` samples, whose noise is ≈ 0.03·σ/dt for white noise σ
+    (a central difference passes σ/(√2·dt)); the position's rate scale is the same number.
     """
     import casadi as ca
 
@@ -139,16 +144,31 @@ def _from_outputs(model: Model, t: np.ndarray, y: np.ndarray, names: Sequence[st
         ok = np.isfinite(col)
         if ok.sum() < 3:
             continue
-        rms.setdefault(o.state, float(np.sqrt(np.mean(col[ok] ** 2))))
-        peak.setdefault(o.state, float(np.max(np.abs(col[ok]))))
+        rms[o.state] = float(np.sqrt(np.mean(col[ok] ** 2)))
+        peak[o.state] = float(np.max(np.abs(col[ok])))
         st = r.state(o.state)
         if st.kind == "position" and st.partner is not None:
             i, d = model.state_names.index(o.state), model.state_names.index(st.partner)
             if bool(ca.is_equal(model.ode[i], model.x[d])):  # dq/dt = v exactly
-                dq = np.gradient(col[ok], t[ok])
-                rate.setdefault(o.state, float(np.sqrt(np.mean(dq ** 2))))
-                rms.setdefault(st.partner, rate[o.state])
-                peak.setdefault(st.partner, float(np.max(np.abs(dq))))
+                dq = _derivative(col[ok], t[ok])
+                rate[o.state] = float(np.sqrt(np.mean(dq ** 2)))
+                rms[st.partner] = rate[o.state]
+                peak[st.partner] = float(np.max(np.abs(dq)))
+
+
+#: samples of the local quadratic fit that differentiates a measured position (odd)
+DERIVATIVE_WINDOW = 11
+
+
+def _derivative(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """dy/dt of a sampled record: Savitzky–Golay (quadratic, :data:`DERIVATIVE_WINDOW` samples) on a uniform
+    grid, central differences on a short or non-uniform one."""
+    from scipy.signal import savgol_filter
+
+    dts = np.diff(t)
+    if y.size < DERIVATIVE_WINDOW or not np.allclose(dts, dts[0], rtol=1e-6, atol=0.0):
+        return np.gradient(y, t)
+    return savgol_filter(y, DERIVATIVE_WINDOW, 2, deriv=1, delta=float(dts[0]))
 
 
 def merge_scales(parts: Sequence[SignalScales]) -> SignalScales:

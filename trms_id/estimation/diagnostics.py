@@ -60,7 +60,7 @@ class Finding:
         ``trivial_predictor``, ``worse_than_start``, ``no_signal``, ``record_not_explained``,
         ``rank_deficient``, ``not_assessed``, ``at_bound``, ``interval_crosses_bound``,
         ``poorly_identifiable``, ``coloured_residuals``, ``diverged``, ``held_out_diverged``,
-        ``held_out_fallback``, ``held_out_not_explained``, ``solver_failed``, ``bootstrap``.
+        ``held_out_fallback``, ``held_out_not_explained``, ``solver_failed``, ``bootstrap``, ``step_dependent``.
     severity : {"unreliable", "warning"}
         ``unreliable`` findings make a successful solve ``unreliable``; warnings are listed only.
     subject : str
@@ -401,6 +401,35 @@ def whiteness_findings(pvalues: Mapping[str, Mapping[str, float]], method: str,
     return [Finding("coloured_residuals", "warning", "residuals",
                     f"training residuals are not white (Ljung–Box, {WHITENESS_LAGS} lags, Bonferroni over {m}): "
                     f"{listed}; {advice}")]
+
+
+#: a fit whose weighted free-run error grows more than this factor when the integration step is halved follows
+#: the integrator's discretisation (an unstable or inaccurate step), not the model's ODE
+STEP_DEPENDENT_RATIO = 4.0
+
+
+def step_findings(name: str, y_meas: np.ndarray, y_fit: np.ndarray | None, y_fine: np.ndarray | None,
+                  weights: Sequence[float], substeps: int) -> list[Finding]:
+    """``step_dependent`` (unreliable) when the free run at half the step fits the record far worse than the fit's.
+
+    An ODE's solution does not depend on the step that integrates it; a fitted model's free run that does
+    (a two-mass drive whose fitted shaft damping put the load speed at RK4's stability limit: angle MSE 0.007
+    at one substep, 1.1e5 at two, stop 26) is an artifact of the integrator that no effect should be blamed
+    on. ``y_fine``: the free run with ``2·substeps`` (None where it could not be simulated).
+    """
+    if y_fit is None or not np.all(np.isfinite(y_fit)):
+        return []  # a diverged fit is reported as such (record_findings)
+    w = np.asarray(weights, dtype=float)
+    coarse = float(np.sum(w * np.mean((np.asarray(y_meas) - y_fit) ** 2, axis=0)))
+    fine = math.inf if y_fine is None or not np.all(np.isfinite(y_fine)) else \
+        float(np.sum(w * np.mean((np.asarray(y_meas) - y_fine) ** 2, axis=0)))
+    if not fine > STEP_DEPENDENT_RATIO * coarse:
+        return []
+    grew = "is not finite" if not math.isfinite(fine) else f"fits {fine / coarse:.3g}× worse"
+    return [Finding("step_dependent", "unreliable", name,
+                    f"training experiment {name}: the free run depends on the integration step — with half the "
+                    f"step ({substeps} → {2 * substeps} substeps) it {grew}: the fit follows the integrator's "
+                    "discretisation, not the model's equations; raise estimation.integrator.substeps and fit again")]
 
 
 def diagnose(success: bool, estimates: Sequence, report, baselines: Sequence[OutputBaseline],

@@ -14,13 +14,14 @@ import numpy as np
 from scipy import stats
 
 from ..errors import EstimationError, ModelError
-from ..integrators import transition
+from ..integrators import MAX_SUBSTEPS, transition
 from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_from_states, simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
-from .diagnostics import diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best
+from .diagnostics import (diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best,
+                          step_findings)
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
@@ -787,6 +788,7 @@ class EstimationProblem:
                 whiteness[exp.name] = {o: ljung_box_p(exp.y[:, j] - y_fit[e][:, j]) for j, o in enumerate(exp.outputs)}
             else:
                 record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
+            record_notes += self._step_check(exp, e, fitted, theta, x0s[e], y_fit[e])
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
@@ -823,6 +825,25 @@ class EstimationProblem:
             n_residuals=n_res, dof=dof, sigma2=unc.sigma2, history=history,
             wall_time_analysis=time.perf_counter() - t0, diagnostics=diagnostics,
             uncertainty_method=unc.method, uncertainty_details=dict(unc.details))
+
+    def _step_check(self, exp: Experiment, e: int, fitted: ParameterSet, theta: np.ndarray, x0: np.ndarray,
+                    y_fit: np.ndarray | None) -> list:
+        """:func:`~.diagnostics.step_findings` of training experiment ``e``: its free run again at half the step
+        (explicit fixed-step integrators only; an adaptive one controls its own error)."""
+        integ = self.options.integrator
+        if y_fit is None or integ.method != "rk4" or 2 * integ.substeps > MAX_SUBSTEPS:
+            return []
+        m = self.model
+        fine = replace(integ, substeps=2 * integ.substeps)
+        p_e = fitted if not self.per_experiment else \
+            self.parameters.with_values(dict(zip(self.parameters.names, self._p_experiment(theta, e))))
+        try:
+            sim = free_run(m, exp, p_e, {st: float(v) for st, v in zip(m.state_names, x0 * self._x_scale)}, fine)
+            y_fine = np.column_stack([sim[o] for o in exp.outputs])
+        except Exception:  # noqa: BLE001 - a run that cannot be simulated at the finer step is the finding itself
+            y_fine = None
+        weights = [self._weights_by_output[o] for o in exp.outputs]
+        return step_findings(exp.name, exp.y, y_fit, y_fine, weights, integ.substeps)
 
     def _start_free_run(self, exp: Experiment, e: int) -> np.ndarray | None:
         """(N, ny) free run of the starting model (initial parameters and initial-state guess), or None."""

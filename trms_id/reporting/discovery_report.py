@@ -12,7 +12,7 @@ import numpy as np
 from ..analysis.statistics import format_p
 from ..discovery import SPLITS, DiscoveryResult
 from ..discovery.ranking import force_target, weak_blocks
-from ..discovery.verdicts import plain, verdict as verdict_of
+from ..discovery.verdicts import accepted_labels, plain, verdict as verdict_of
 
 
 def _safe(v):
@@ -58,9 +58,10 @@ def discovery_dict(res: DiscoveryResult) -> dict:
             n for n in c.effect.partners if n not in {m for m, _ in c.confusable}]
         candidates.append(d)
     accepted = []
-    for r in res.accepted:
+    labels = accepted_labels(res.found, [r.candidate.shape for r in res.accepted])
+    for r, label in zip(res.accepted, labels):
         eff = r.candidate.effect
-        accepted.append({"name": eff.name, "title": eff.title, "equation": eff.equation, "site": eff.site,
+        accepted.append({"name": eff.name, "label": label, "title": eff.title, "equation": eff.equation, "site": eff.site,
                          "term": r.candidate.entry(), "sign": eff.sign, "parameters": r.effect_estimates(),
                          "val_drop": r.val_drop, "lr_p_adjusted": r.lr_p_adjusted})
 
@@ -169,7 +170,8 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
               "bounds). The chosen candidate is listed first, then the refits that passed every acceptance rule by "
               "their validation error after the refit, then every other candidate (refits that failed a rule "
               "included) by the better of its two ranks.", "",
-              "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | Δ val score | "
+              "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | "
+              "val score after − before (< 0: better) | "
               "LR p (adj.) | accepted | confusable |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in d["candidates"]:
@@ -188,7 +190,7 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     if not d["accepted"]:
         lines.append("None.")
     for a in d["accepted"]:
-        lines.append(f"### {a['name']}: {a['title']}")
+        lines.append(f"### {a['label']}: {a['title']}")
         term = a.get("term") or {}
         target = term.get("state") or term.get("input") or term.get("output")
         # site effects (the TRMS, the gyro) name their site; role effects name the role and signal they bind to
