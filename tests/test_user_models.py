@@ -298,3 +298,30 @@ def test_discover_finds_coulomb_friction_on_a_dae_user_model():
         assert fitted[name] == pytest.approx(true[name], rel=0.05), name
     assert fitted["fc_w"] * fitted["J"] == pytest.approx(0.012, rel=0.05)
     assert res.after.score("validation", MOTOR_SIGMA) < 2.5  # Σ over two outputs of MSE/σ²: the noise floor is 2
+
+
+def test_a_nominal_that_follows_the_integrators_discretisation_is_not_blamed_on_an_effect():
+    """A first-order lag whose time constant puts RK4 at λ·h = −2.7 (one step per sample), fitted to records of
+    that same coarse run: the nominal "converges", but its free run fits far worse at half the step — an artifact
+    of the integrator, so discover ends ``nominal_failed`` and says to raise the substeps instead of ranking
+    effects against it (a two-mass drive's nominal sat there and a Coulomb friction was named on the wrong mass,
+    stop 26)."""
+    from trms_id.integrators import IntegratorOptions
+
+    system = load_system_file(MODELS / "first_order.py")
+    coarse = IntegratorOptions(method="rk4", substeps=1)
+    truth = {"K": 2.0, "T": 0.1 / 2.7, "b": 0.0}
+    model = ModelSpec(system).build()
+    splits = {"train": [], "validation": []}
+    for split, seed in (("train", 1), ("train", 2), ("validation", 3)):
+        ds = make_synthetic(model, inputs={"u": [{"type": "prbs", "amplitude": 1.0, "frequency": 2.0, "order": 7,
+                                                  "seed": seed}]},
+                            true_params=truth, duration=8.0, dt=0.1, integrator=coarse,
+                            noise={"y": {"sigma": 0.002}}, seed=seed, name=f"{split}{seed}")
+        splits[split].append(Experiment(ds.name, ds.t, ds.columns(["u"]), ds.columns(["y"]), ("y",), {"x": 0.0}, ()))
+    params = model.parameters.with_values({"K": 1.5, "T": truth["T"]}).updated("T", vary=False)
+    res = discover(ModelSpec(system), params, splits,
+                   EstimationOptions(integrator=coarse, noise_sigma={"y": 0.002}), DiscoveryOptions(workers=1))
+    assert res.verdict == "nominal_failed", (res.verdict, res.found)
+    assert "depends on the integration step" in res.detail and "substeps" in res.detail
+    assert not res.iterations  # nothing was ranked or refitted against the artifact
