@@ -12,12 +12,12 @@ model:
     viscous: false
     fc: 0.0
     upper: 34.5
-    width: 0.00087
+    width: 0.000883
     role: velocity
     state: v
 parameters:
   M:
-    value: 90.4536393983218
+    value: 90.46836954739946
     lower: 1.0
     upper: 1000.0
     vary: true
@@ -29,19 +29,19 @@ parameters:
     vary: false
     unit: N/V
   offset:
-    value: -3.2560882358721064
+    value: -3.2559186122608623
     lower: -100.0
     upper: 100.0
     vary: true
     unit: N
   Fv:
-    value: 191.4154973610376
+    value: 191.4625743692924
     lower: 0.0
     upper: 10000.0
     vary: true
     unit: N/(m/s)
   fc_v:
-    value: 0.24222926269018885
+    value: 0.2421253609918783
     lower: 0.0
     upper: 34.5
     vary: true
