@@ -210,7 +210,7 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     if not ev.finite("train"):
         reasons.append("refit free run not finite on the training data")
     if outcome.step_dependent:
-        reasons.append("refit " + outcome.step_dependent.split(": ", 1)[-1])  # an integrator artifact, no evidence
+        reasons.append(f"refit follows the integrator: {outcome.step_dependent}")  # an artifact, no evidence
     drop = 1.0 - val_after / val_before if val_before > 0 and math.isfinite(val_after) else 0.0
     if not (drop >= options.min_improvement and improved * 2 > len(per_before)):
         reasons.append(f"validation error dropped by {100 * drop:.1f} % on {improved}/{len(per_before)} "

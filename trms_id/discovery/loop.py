@@ -258,7 +258,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             why = nominal_oc.error
         elif not res.success:
             why = f"the solver stopped with {res.status}"
-            artefacts = [oc.step_dependent for _, oc in route_pairs if oc.ok and oc.result.success and oc.step_dependent]
+            artefacts = [oc.step_dependent for _, oc in route_pairs
+                         if oc.ok and oc.result.success and oc.step_dependent]
             why += (f"; the routes that converged reached fits that depend on the integration step "
                     f"({artefacts[0]})" if artefacts else " (continuation and multistart did not converge either)")
         elif not math.isfinite(float(res.cost)):

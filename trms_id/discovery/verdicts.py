@@ -69,13 +69,11 @@ def accepted_labels(names: Sequence[str], shapes: Sequence[Mapping[str, Any]]) -
     effect was accepted at two (a Coulomb friction added again at a narrower smoothing width in a later
     iteration, because the shape lies between grid points), so the headline never reads "found: coulomb@w2,
     coulomb@w2" (a two-mass drive probe, stop 26)."""
-    out = []
-    for name, shape in zip(names, shapes):
-        if list(names).count(name) > 1 and shape:
-            out.append(f"{name} ({', '.join(f'{k} {v:.3g}' if isinstance(v, float) else f'{k} {v}' for k, v in shape.items())})")
-        else:
-            out.append(name)
-    return tuple(out)
+    def shape_text(shape: Mapping[str, Any]) -> str:
+        return ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in shape.items())
+
+    names = list(names)
+    return tuple(f"{n} ({shape_text(s)})" if names.count(n) > 1 and s else n for n, s in zip(names, shapes))
 
 
 def headline(code: str, found: Sequence[str] = (), ambiguous: Sequence[str] = (), separating: str = "",

@@ -686,12 +686,12 @@ class EstimationProblem:
                 gaps = None
 
         # --- free runs of the fit and of the starting model --------------------------------------
-        sims, mets, y_fit, y_start = [], [], [], []
+        sims, mets, y_fit, y_start, y_fine = [], [], [], [], []
         for e, exp in enumerate(self.experiments):
             x0_map = {st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)}
+            p_e = fitted if not self.per_experiment else \
+                self.parameters.with_values(dict(zip(self.parameters.names, self._p_experiment(theta, e))))
             try:
-                p_e = fitted if not self.per_experiment else \
-                    self.parameters.with_values(dict(zip(self.parameters.names, self._p_experiment(theta, e))))
                 sim = free_run(m, exp, p_e, x0_map, opts.integrator)
                 met = metrics(exp.y, np.column_stack([sim[o] for o in exp.outputs]), exp.outputs)
             except Exception as exc:  # a diverging free run is reported as NaN metrics
@@ -703,6 +703,7 @@ class EstimationProblem:
             mets.append(met)
             y_fit.append(None if sim is None else np.column_stack([sim[o] for o in exp.outputs]))
             y_start.append(self._start_free_run(exp, e))
+            y_fine.append(self._half_step_free_run(exp, p_e, x0_map) if sim is not None else None)
 
         # --- uncertainty from the free-run sensitivities --------------------------------------
         entries = [Entry(n, float(v), float(t), True, p.unit)
@@ -788,7 +789,9 @@ class EstimationProblem:
                 whiteness[exp.name] = {o: ljung_box_p(exp.y[:, j] - y_fit[e][:, j]) for j, o in enumerate(exp.outputs)}
             else:
                 record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
-            record_notes += self._step_check(exp, e, fitted, theta, x0s[e], y_fit[e])
+            if self._checks_step():
+                record_notes += step_findings(exp.name, exp.y, y_fit[e], y_fine[e],
+                                              [weights[o] for o in exp.outputs], opts.integrator.substeps)
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
@@ -826,24 +829,22 @@ class EstimationProblem:
             wall_time_analysis=time.perf_counter() - t0, diagnostics=diagnostics,
             uncertainty_method=unc.method, uncertainty_details=dict(unc.details))
 
-    def _step_check(self, exp: Experiment, e: int, fitted: ParameterSet, theta: np.ndarray, x0: np.ndarray,
-                    y_fit: np.ndarray | None) -> list:
-        """:func:`~.diagnostics.step_findings` of training experiment ``e``: its free run again at half the step
-        (explicit fixed-step integrators only; an adaptive one controls its own error)."""
+    def _checks_step(self) -> bool:
+        """Whether the fit is judged at half the step too (explicit RK4 only: an adaptive method controls its error)."""
         integ = self.options.integrator
-        if y_fit is None or integ.method != "rk4" or 2 * integ.substeps > MAX_SUBSTEPS:
-            return []
-        m = self.model
-        fine = replace(integ, substeps=2 * integ.substeps)
-        p_e = fitted if not self.per_experiment else \
-            self.parameters.with_values(dict(zip(self.parameters.names, self._p_experiment(theta, e))))
+        return integ.method == "rk4" and 2 * integ.substeps <= MAX_SUBSTEPS
+
+    def _half_step_free_run(self, exp: Experiment, params: ParameterSet, x0: Mapping[str, float]) -> np.ndarray | None:
+        """(N, ny) free run at twice the substeps, for :func:`~.diagnostics.step_findings` (None when not judged
+        or when it cannot be simulated: that is the finding itself)."""
+        if not self._checks_step():
+            return None
         try:
-            sim = free_run(m, exp, p_e, {st: float(v) for st, v in zip(m.state_names, x0 * self._x_scale)}, fine)
-            y_fine = np.column_stack([sim[o] for o in exp.outputs])
+            sim = free_run(self.model, exp, params, x0, replace(self.options.integrator,
+                                                                substeps=2 * self.options.integrator.substeps))
         except Exception:  # noqa: BLE001 - a run that cannot be simulated at the finer step is the finding itself
-            y_fine = None
-        weights = [self._weights_by_output[o] for o in exp.outputs]
-        return step_findings(exp.name, exp.y, y_fit, y_fine, weights, integ.substeps)
+            return None
+        return np.column_stack([sim[o] for o in exp.outputs])
 
     def _start_free_run(self, exp: Experiment, e: int) -> np.ndarray | None:
         """(N, ny) free run of the starting model (initial parameters and initial-state guess), or None."""
