@@ -16,6 +16,7 @@ and its fitted value with that truth:
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -305,7 +306,7 @@ def test_a_nominal_that_follows_the_integrators_discretisation_is_not_blamed_on_
     that same coarse run: the nominal "converges", but its free run fits far worse at half the step — an artifact
     of the integrator, so discover ends ``nominal_failed`` and says to raise the substeps instead of ranking
     effects against it (a two-mass drive's nominal sat there and a Coulomb friction was named on the wrong mass,
-    stop 26)."""
+    stop 26). With the step refinement off (``step_refinements = 0``) that is where it stops."""
     from trms_id.integrators import IntegratorOptions
 
     system = load_system_file(MODELS / "first_order.py")
@@ -321,7 +322,56 @@ def test_a_nominal_that_follows_the_integrators_discretisation_is_not_blamed_on_
         splits[split].append(Experiment(ds.name, ds.t, ds.columns(["u"]), ds.columns(["y"]), ("y",), {"x": 0.0}, ()))
     params = model.parameters.with_values({"K": 1.5, "T": truth["T"]}).updated("T", vary=False)
     res = discover(ModelSpec(system), params, splits,
-                   EstimationOptions(integrator=coarse, noise_sigma={"y": 0.002}), DiscoveryOptions(workers=1))
+                   EstimationOptions(integrator=coarse, noise_sigma={"y": 0.002}),
+                   DiscoveryOptions(workers=1, step_refinements=0))
     assert res.verdict == "nominal_failed", (res.verdict, res.found)
     assert "depends on the integration step" in res.detail and "substeps" in res.detail
     assert not res.iterations  # nothing was ranked or refitted against the artifact
+
+
+def test_a_nominal_that_follows_the_integrator_is_sought_again_at_a_finer_step_and_the_loop_runs_there(tmp_path):
+    """A fast sensor lag (T = 40 ms, bounded to [30, 50] ms by its data sheet) behind an actuator lag the model
+    lacks (1 s), sampled at 100 ms, fitted with RK4 at one step per sample: the nominal mimics the slow lag with
+    the integrator — T goes to where λ·h sits next to RK4's stability limit (R(λh) ≈ e^(−h/1 s)), which the true
+    ODE cannot do — and "converges". ``trms-id discover`` halves the step, finds a nominal that is the model's,
+    runs the whole loop at that step, names the missing lag with the truth's values, and its augmented config
+    carries the step it needed."""
+    import yaml
+
+    from trms_id.cli.discover import run_discover
+    from trms_id.data.dataset import write_dataset
+    from trms_id.integrators import IntegratorOptions
+
+    system = load_system_file(MODELS / "first_order.py")
+    lag = {"kind": "input.lag", "time_constant": 1.0, "exact": True, "role": "input", "input": "u"}
+    truth = {"K": 2.0, "T": 0.04, "b": 0.0, "T_lag_u": 1.0}
+    true_model = ModelSpec(system, effects=(lag,)).build()
+    files = {"train": [], "validation": []}
+    for split, seed in (("train", 1), ("train", 2), ("validation", 3)):
+        ds = make_synthetic(true_model, inputs={"u": [{"type": "prbs", "amplitude": 1.0, "frequency": 1.0,
+                                                       "order": 7, "seed": seed}]},
+                            true_params=truth, duration=20.0, dt=0.1,
+                            integrator=IntegratorOptions(method="rk4", substeps=16),
+                            noise={"y": {"sigma": 0.005}}, seed=seed, name=f"{split}{seed}")
+        files[split].append(str(write_dataset(ds, tmp_path / ds.name)))
+    cfg = tmp_path / "lagged.yaml"
+    cfg.write_text(yaml.safe_dump({
+        "name": "lagged", "model": {"file": str(MODELS / "first_order.py")},
+        "parameters": {"T": {"value": 0.04, "lower": 0.03, "upper": 0.05}},
+        "data": {"outputs": ["y"], **files},
+        "estimation": {"integrator": {"method": "rk4", "substeps": 1}, "noise_sigma": {"y": 0.005}}}))
+    folder, res = run_discover(cfg, tmp_path / "run", options=DiscoveryOptions(workers=1))
+    coarse = [r for r in res.nominal_routes if "substeps" not in r.route]
+    assert coarse and all("step-dependent" in r.status for r in coarse)  # every route at the configured step
+    assert res.substeps == 2 and "followed the integrator" in res.step_note
+    assert res.verdict == "found" and res.found == ("lag@u",), (res.verdict, res.found, res.detail)
+    fitted = {e.name: e for e in res.final_result.estimates}
+    for name in ("T_lag_u", "T", "K"):
+        assert fitted[name].value == pytest.approx(truth[name], rel=0.02), name
+    lo, hi = fitted["T_lag_u"].interval95  # (K's 0.08 % interval is within RK4's bias at two substeps)
+    assert lo <= truth["T_lag_u"] <= hi
+    assert res.after.score("validation", {"y": 0.005}) < 1.3  # the noise floor (one output: 1)
+    d = json.loads((folder / "discovery.json").read_text())
+    assert d["integrator_substeps"] == 2 and "uses 2" in (folder / "report.md").read_text()
+    augmented = yaml.safe_load((folder / "augmented.yaml").read_text())
+    assert augmented["estimation"]["integrator"]["substeps"] == 2

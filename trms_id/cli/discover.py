@@ -54,6 +54,9 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
         augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
             if res.final_result is not None else resolved_config(cfg, model, params)
         augmented["name"] = f"{cfg.name}-augmented"
+        if res.substeps is not None and res.substeps != est.integrator.substeps:
+            # the step the run needed (its nominal followed a coarser one): a fit of this config must use it too
+            augmented["estimation"]["integrator"]["substeps"] = res.substeps
         augmented["model"]["add"] = [dict(a) for a in res.final_spec.add]
         if res.final_spec.effects:
             augmented["model"]["effects"] = [dict(e) for e in res.final_spec.effects]
@@ -79,6 +82,8 @@ def cmd_discover(args) -> int:
     for s in res.steps:
         if s.status != "ok":
             _print(f"  step {s.step} {s.status}: {s.reason}")
+    if res.step_note and res.verdict != "nominal_failed":
+        _print(f"  integration step: {res.step_note}")
     for note in res.improvements:
         _print(f"  the nominal improved: {note}")
     for note in res.rule_failures:

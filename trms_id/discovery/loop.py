@@ -22,6 +22,7 @@ from ..analysis.residuals import combine
 from ..effects import EffectLibrary, library_for, signal_scales
 from ..errors import EstimationError, ModelError, TrmsIdError
 from ..estimation import EstimationOptions, Experiment
+from ..integrators import MAX_SUBSTEPS
 from ..params import ParameterSet
 from .acceptance import Baseline, NullRefit, Refit, assess, lr_test, refused, select
 from .diagnosis import diagnose
@@ -99,7 +100,8 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
         start = best.result.parameters if best.ok else params
         ms_job = replace(job, label="nominal multistart", start=start,
                          options=replace(est, multistart=options.suspect_starts, seed=est.seed))
-        why = "did not converge" if not best.usable else "parameters at bounds"
+        why = ("parameters at bounds" if best.usable else "follows the integration step"
+               if best.ok and best.result.success and best.step_dependent else "did not converge")
         label = f"multistart ({options.suspect_starts} starts; the nominal {why})"
         if defer and best.usable and runner is not None and runner.parallel:
             deferred = (label, runner.submit([ms_job])[0])
@@ -109,6 +111,53 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
             if _better(best, ms):
                 best = ms
     return best, routes, t_nominal, deferred
+
+
+def _follows_the_step(oc: FitOutcome, route_pairs) -> bool:
+    """True when the nominal is unusable because a route converged to a fit that depends on the integration step
+    (and on nothing else: a fit that did not converge anywhere is not helped by a finer step)."""
+    if oc.usable:
+        return False
+    return any(o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent
+               for _, o in route_pairs)
+
+
+def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, runner, steps, nominal_oc,
+                 route_pairs):
+    """The remedy the ``step_dependent`` finding names, applied: halve the RK4 step and seek the nominal again.
+
+    A nominal whose converged fits follow the integrator's discretisation (stop 26: a fitted damping that puts a
+    state at RK4's stability limit) is no reference to blame an effect on; with the step halved (up to
+    ``options.step_refinements`` times) the ODE, not the step, decides the fit. When a finer step gives a usable
+    nominal, the whole run — residual force, scores, refits, held-out evaluation — uses that step, so every
+    "before" and "after" is at one integrator. Returns ``(estimation options, refined)``; ``refined`` is None when
+    nothing changed, else ``(nominal outcome, deferred multistart, configured-start wall time, note)``. The routes
+    tried at each step are appended to ``route_pairs`` (labelled with their substeps).
+    """
+    integ = est.integrator
+    first = integ.substeps
+    tried = 0
+    while (_follows_the_step(nominal_oc, route_pairs) and integ.method == "rk4" and tried < options.step_refinements
+           and 2 * integ.substeps <= MAX_SUBSTEPS):
+        tried += 1
+        integ = replace(integ, substeps=2 * integ.substeps)
+        fine = replace(est, integrator=integ)
+        log.info("the nominal follows the integration step: fitting it again with %d RK4 substeps", integ.substeps)
+        oc, pairs, t_fine, deferred = fit_nominal(spec, params0, splits, fine, sigma, options, runner, steps,
+                                                  defer=True)
+        route_pairs.extend((f"{label} at {integ.substeps} substeps", o) for label, o in pairs)
+        if oc.usable:
+            note = (f"the nominal at {first} RK4 substeps per sample followed the integrator's discretisation "
+                    f"(step_dependent); the whole run uses {integ.substeps}")
+            return fine, (oc, deferred, t_fine, note)
+        if deferred is not None:  # pragma: no cover - a deferred multistart comes only with a usable nominal
+            deferred[1].cancel()
+        nominal_oc = oc
+    if tried:
+        counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
+        return est, (None, None, None, f"fitted again with {counts} RK4 substeps per sample: no usable nominal "
+                                       "at those steps either")
+    return est, None
 
 
 def _routes(pairs, used: FitOutcome) -> list[NominalRoute]:
@@ -168,11 +217,12 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
     if library is None:
         e0 = splits["train"][0]
 
-        def rescale(x=None) -> EffectLibrary:
-            """The default library, grids sized from the data (and a nominal state trajectory ``x`` when given)."""
+        def rescale(x=None, integrator=estimation.integrator) -> EffectLibrary:
+            """The default library, grids sized from the data (and a nominal state trajectory ``x`` when given)
+            for the step of ``integrator``."""
             try:
                 scales = signal_scales(bare, e0.t, x=x, u=e0.u, y=e0.y, outputs=e0.outputs,
-                                       integrator=estimation.integrator)
+                                       integrator=integrator)
                 return library_for(bare, bare_spec, candidates, scales=scales)
             except ModelError as exc:
                 raise EstimationError(f"model.candidates: {exc}") from None
@@ -219,13 +269,20 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     initial_names = tuple(a.name for a in active)
     nominal_oc, route_pairs, t_nominal, deferred = fit_nominal(spec, params0, splits, est, sigma, options, runner,
                                                                steps, defer=True)
+    t_budget = t_nominal  # the refits' time budget is in units of a nominal fit at the step they run at
+    est, refined = _refine_step(spec, params0, splits, est, sigma, options, runner, steps, nominal_oc, route_pairs)
+    step_note = ""
+    if refined is not None and refined[0] is not None:
+        nominal_oc, deferred, t_budget, step_note = refined
+    elif refined is not None:
+        step_note = refined[3]
     model0 = spec.build()
 
     def sized(lib, oc):
         if resize is not None and oc.usable:
             run = oc.result.experiments[0].free_run
             if run is not None and np.all(np.isfinite(run.x)):
-                lib = resize(run.x)
+                lib = resize(run.x, est.integrator)
                 if options.library is not None:
                     lib = lib.subset(options.library)
         return lib
@@ -250,7 +307,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps),
             tuple(_routes(route_pairs, nominal_used)),
             tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
-            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail, diagnosis)
+            tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail, diagnosis,
+            est.integrator.substeps if est.integrator.method == "rk4" else None, step_note)
 
     if not nominal_oc.usable:
         res = nominal_oc.result
@@ -268,6 +326,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             why = nominal_oc.step_dependent
         else:
             why = "non-finite free-run residuals on the training data"
+        if step_note:
+            why += f"; {step_note}"
         steps.extend(StepRecord(s, "skipped", "the nominal fit failed") for s in
                      ("residual tests", "residual force", "ranking", "refits"))
         if nominal_oc.evaluation is None:
@@ -373,7 +433,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         speculative: dict = {}
         refits = _refit(first, base, splits, est, sigma, options, runner, n_tests, speculative)
         # more candidates while the time budget allows (refits are cheap where the nominal is)
-        budget = options.refit_budget * t_nominal
+        budget = options.refit_budget * t_budget
         spent = sum(r.wall_time for r in refits) / max(options.workers, 1)
         per = (sum(r.wall_time for r in refits) / len(refits)) / max(options.workers, 1) if refits else math.inf
         room = min(len(rest), options.max_refits - len(refits),

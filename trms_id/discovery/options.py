@@ -53,6 +53,10 @@ class DiscoveryOptions:
         null refit also reaches is the nominal improving, not a discovery (discovery.md §5).
     max_nominal_restarts : int
         How often an iteration is restarted from a better nominal found by a null refit.
+    step_refinements : int
+        How often the RK4 step is halved when the nominal's converged fits depend on the integration step
+        (a ``step_dependent`` finding): the nominal is sought again with twice the substeps and, when that gives
+        a usable nominal, the whole run uses the finer step. 0 ends such a run ``nominal_failed``.
     alpha : float
         Family-wise level of the residual tests and of the likelihood-ratio test.
     min_improvement : float
@@ -91,6 +95,7 @@ class DiscoveryOptions:
     whiteness_gate: bool = False
     null_refit: bool = True
     max_nominal_restarts: int = 2
+    step_refinements: int = 2
     alpha: float = 0.01
     min_improvement: float = 0.05
     confusable_rho: float = 0.9
@@ -109,9 +114,10 @@ class DiscoveryOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise EstimationError(f"discovery.{name}: must be a positive integer, got {v!r}")
-        v = self.max_nominal_restarts
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise EstimationError(f"discovery.max_nominal_restarts: must be a non-negative integer, got {v!r}")
+        for name in ("max_nominal_restarts", "step_refinements"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise EstimationError(f"discovery.{name}: must be a non-negative integer, got {v!r}")
         for name in ("alpha", "min_improvement", "confusable_rho", "ambiguity_margin", "decoy_margin",
                      "ambiguity_max", "ambiguity_alpha", "min_partial_r2"):
             v = getattr(self, name)

@@ -121,6 +121,8 @@ class DiscoveryResult:
     peak_memory_mb: Mapping[str, float] = field(default_factory=dict)
     detail: str = ""
     diagnosis: NominalDiagnosis | None = None  # where a failed nominal's misfit sits (verdict nominal_failed only)
+    substeps: int | None = None  # RK4 substeps per sample of every fit of the run (None: another method)
+    step_note: str = ""  # why the step differs from the configured one (the nominal followed the integrator)
 
     @property
     def found(self) -> tuple[str, ...]:

@@ -15,7 +15,8 @@ verdict            exit   meaning
 ``unexplained``    0      the residuals are not white, yet no library effect passes the acceptance rules:
                           something the library cannot name may be missing (or the noise is coloured)
 ``no_candidates``  0      the residuals are not white, but no library effect applies to this model
-``nominal_failed`` 1      the nominal fit did not converge or has non-finite residuals: no effect is blamed
+``nominal_failed`` 1      the nominal fit did not converge, has non-finite residuals or follows the integration
+                          step at every step tried: no effect is blamed
 ``failed``         1      a step the verdict depends on failed for every candidate (every refit raised or did
                           not converge): no conclusion
 =================  =====  ======================================================================================
@@ -50,8 +51,8 @@ VERDICTS: dict[str, Verdict] = {v.code: v for v in (
                                "acceptance rules: no missing effect is detected", 0),
     Verdict("unexplained", "the residuals are not white, yet no library effect passes the acceptance rules", 0),
     Verdict("no_candidates", "the residuals are not white, but no library effect applies to this model", 0),
-    Verdict("nominal_failed", "the nominal fit did not converge or has non-finite residuals; no effect is blamed",
-            1),
+    Verdict("nominal_failed", "the nominal fit did not converge, has non-finite residuals or follows the integration "
+            "step at every step tried; no effect is blamed", 1),
     Verdict("failed", "every candidate refit failed numerically; no conclusion", 1),
 )}
 

@@ -100,6 +100,8 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         "iterations": [it.to_dict() for it in res.iterations],
         "steps": [s.to_dict() for s in res.steps],
         "nominal_routes": [r.to_dict() for r in res.nominal_routes],
+        "integrator_substeps": res.substeps,
+        "integrator_step_note": res.step_note or None,
         "nominal_parameters_at_bounds": list(res.at_bounds),
         "nominal_improvements": list(res.improvements),
         "rule_failures": list(res.rule_failures),
@@ -132,6 +134,8 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         lines += ["", "Nominal parameters at a bound (a sign that the nominal absorbs a missing effect): "
                   + ", ".join(f"{b['name']} = {_fmt(b['value'])} {b['unit']} ({b['bound']} bound)"
                               for b in res.at_bounds) + "."]
+    if res.step_note and res.verdict != "nominal_failed":  # a failed nominal quotes it in its reason
+        lines += ["", f"Integration step: {res.step_note}."]
     if res.diagnosis is not None:
         lines += ["", "## Why the nominal fit fails", "",
                   "Read from the stopped fit's training free runs — evidence of where the model cannot follow the "
