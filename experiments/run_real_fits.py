@@ -114,9 +114,13 @@ def heli_compare(work: Path) -> dict:
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
-    for f in ("comparison.md", "comparison.csv", "comparison.tex", "comparison.json"):
+    for f in ("comparison.md", "comparison.csv", "comparison.tex"):
         shutil.copy2(out / f, dest / f)
-    return json.loads((out / "comparison.json").read_text(encoding="utf-8"))
+    result = json.loads((out / "comparison.json").read_text(encoding="utf-8"))
+    # the run folders by name (their committed copies are experiments/results/<name>/), not this machine's paths
+    result["runs"] = [Path(r).name for r in result["runs"]]
+    (dest / "comparison.json").write_text(json.dumps(result, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return result
 
 
 def emps_extras(fit: dict) -> dict:
