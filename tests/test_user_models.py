@@ -326,6 +326,8 @@ def test_a_nominal_that_follows_the_integrators_discretisation_is_not_blamed_on_
                    DiscoveryOptions(workers=1, step_refinements=0))
     assert res.verdict == "nominal_failed", (res.verdict, res.found)
     assert "depends on the integration step" in res.detail and "substeps" in res.detail
+    # the mode at RK4's limit is named: the only state, at the fixed T = 0.037 s against the 0.1 s step
+    assert "mostly in state x, has a time constant of 0.037 s against the RK4 step 0.1 s" in res.detail
     assert not res.iterations  # nothing was ranked or refitted against the artifact
 
 
@@ -375,3 +377,22 @@ def test_a_nominal_that_follows_the_integrator_is_sought_again_at_a_finer_step_a
     assert d["integrator_substeps"] == 2 and "uses 2" in (folder / "report.md").read_text()
     augmented = yaml.safe_load((folder / "augmented.yaml").read_text())
     assert augmented["estimation"]["integrator"]["substeps"] == 2
+
+def test_the_fastest_mode_is_named_with_its_time_constant_and_state():
+    """stiffest_mode linearises the user's equations along a trajectory: for a DC motor (linear, so one
+    Jacobian) it returns 1/max|λ| of [[−R/L, −K/L], [K/J, −b/J]] and the state that carries the mode."""
+    import numpy as np
+
+    from trms_id.integrators import stiffest_mode
+
+    model = ModelSpec(load_system_file(MODELS / "dc_motor.py")).build()
+    p = model.parameters.value_dict()
+    A = np.array([[-p["R"] / p["L"], -p["K"] / p["L"]], [p["K"] / p["J"], -p["bv"] / p["J"]]])
+    lam, vec = np.linalg.eig(A)
+    fastest = int(np.argmax(np.abs(lam)))
+    x = np.column_stack([np.linspace(0.0, 2.0, 50), np.linspace(0.0, 100.0, 50)])
+    mode = stiffest_mode(model, x, np.full((50, 1), 6.0), model.parameters.values, step=0.004)
+    assert mode.time_constant == pytest.approx(1.0 / abs(lam[fastest]), rel=1e-9)
+    assert mode.state == model.state_names[int(np.argmax(np.abs(vec[:, fastest])))]
+    assert mode.lam_h == pytest.approx(0.004 * abs(lam[fastest]), rel=1e-9)
+    assert stiffest_mode(model, x * np.nan, np.zeros((50, 1)), model.parameters.values, step=0.004) is None

@@ -214,3 +214,56 @@ def sample_step_inputs(U: np.ndarray, hold: str) -> np.ndarray:
     if U.ndim == 1:
         U = U[:, None]
     return np.hstack([U, np.vstack([U[1:], U[-1:]])]) if hold == "foh" else U
+
+
+#: RK4's stability limit on the negative real axis: the one-step factor R(λh) of a decaying mode stays within
+#: [−1, 1] only for λh ≥ −2.785; approaching it, R rises back to 1 and the discrete state hardly decays at all
+RK4_REAL_LIMIT = 2.785
+
+
+@dataclass(frozen=True)
+class StiffMode:
+    """The fastest mode of a model's linearisation along a trajectory, against the explicit step ``h``."""
+
+    state: str  # the state that carries most of the mode (largest eigenvector component)
+    time_constant: float  # 1/|λ| (s)
+    step: float  # the RK4 step h (s)
+
+    @property
+    def lam_h(self) -> float:
+        return self.step / self.time_constant
+
+    def sentence(self) -> str:
+        return (f"along the fit's free run the fastest mode, mostly in state {self.state}, has a time constant of "
+                f"{self.time_constant:.3g} s against the RK4 step {self.step:.3g} s (|λ|·h = {self.lam_h:.3g}; RK4's "
+                f"stability limit is {RK4_REAL_LIMIT}): the parameters that set that time constant ran to where the "
+                "discrete step, not the ODE, shapes the response — a physical lower bound on them (or more "
+                "substeps) keeps the fit off that limit")
+
+
+def stiffest_mode(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray, step: float,
+                  samples: int = 200) -> StiffMode | None:
+    """The mode with the largest |λ| of ∂f/∂x at up to ``samples`` points of a trajectory ``x`` (N, nx) under
+    inputs ``u`` (N, nu); None for a DAE whose algebraic equations are nonlinear in z or a trajectory that
+    is not finite."""
+    if model.nx == 0 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+        return None
+    try:
+        xdot, _ = model.reduced_ode()
+    except ModelError:
+        return None
+    jac = model._function("ode_jacobian_x", lambda: ca.Function(
+        "ode_jacobian_x", [model.x, model.u, model.p], [ca.densify(ca.jacobian(xdot, model.x))]))
+    rows = np.unique(np.linspace(0, x.shape[0] - 1, min(samples, x.shape[0])).astype(int))
+    best = None
+    for k in rows:
+        A = np.asarray(jac(x[k], u[k] if u.size else np.zeros(0), p), dtype=float)
+        if not np.all(np.isfinite(A)):
+            continue
+        lam, vec = np.linalg.eig(A)
+        i = int(np.argmax(np.abs(lam)))
+        if best is None or abs(lam[i]) > best[0]:
+            best = (abs(lam[i]), int(np.argmax(np.abs(vec[:, i]))))
+    if best is None or best[0] == 0:
+        return None
+    return StiffMode(model.state_names[best[1]], 1.0 / best[0], float(step))

@@ -14,13 +14,13 @@ import numpy as np
 from scipy import stats
 
 from ..errors import EstimationError, ModelError
-from ..integrators import MAX_SUBSTEPS, transition
+from ..integrators import MAX_SUBSTEPS, stiffest_mode, transition
 from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_from_states, simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
-from .diagnostics import (diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best,
+from .diagnostics import (STIFF_LAM_H, diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best,
                           step_findings)
 from .experiment import Experiment
 from .freerun import free_run, metrics
@@ -790,8 +790,19 @@ class EstimationProblem:
             else:
                 record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
             if self._checks_step():
-                record_notes += step_findings(exp.name, exp.y, y_fit[e], y_fine[e],
-                                              [weights[o] for o in exp.outputs], opts.integrator.substeps)
+                found = step_findings(exp.name, exp.y, y_fit[e], y_fine[e], [weights[o] for o in exp.outputs],
+                                      opts.integrator.substeps)
+                if found and sims[e] is not None:  # name the mode that sits at the step's limit, if one does
+                    p_e = self._p_experiment(theta, e) if self.per_experiment else fitted.values
+                    try:
+                        mode = stiffest_mode(m, sims[e].x, exp.u, np.asarray(p_e, dtype=float),
+                                             opts.integrator.explicit_step(exp.dt))
+                    except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+                        log.info("no stiffness diagnosis for %s: %s", exp.name, exc)  # the finding stands alone
+                        mode = None
+                    if mode is not None and mode.lam_h > STIFF_LAM_H:
+                        found = [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found]
+                record_notes += found
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
