@@ -440,3 +440,11 @@ def test_a_fit_that_follows_the_integrators_discretisation_is_flagged(time_const
     if flagged:
         msg = next(f.message for f in res.diagnostics.findings if f.kind == "step_dependent")
         assert "1 → 2 substeps" in msg and "raise estimation.integrator.substeps" in msg
+        # a fit whose diagnostics nobody reads (held-out initial states, bootstrap refits) is not judged
+        from trms_id.estimation import EstimationProblem
+
+        quiet = EstimationProblem(model, [exp], params.with_values({"K": 1.5}),
+                                  EstimationOptions(integrator=coarse, noise_sigma={"y": 0.002}),
+                                  judge_step=False).solve()
+        assert quiet.parameters["K"].value == res.parameters["K"].value
+        assert "step_dependent" not in [f.kind for f in quiet.diagnostics.findings]

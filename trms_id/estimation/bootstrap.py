@@ -80,7 +80,8 @@ def refit_draws(problem, fitted, x0s: Sequence[dict], y_fit: Sequence[np.ndarray
             idx = circular_block_indices(exp.n, L, rng)
             boot.append(replace(exp, y=yf + r[idx], x0={**dict(exp.x0), **x0}))
         try:
-            res = EstimationProblem(problem.model, boot, fitted, refit_opts, problem.per_experiment).solve()
+            res = EstimationProblem(problem.model, boot, fitted, refit_opts, problem.per_experiment,
+                                    judge_step=False).solve()
         except Exception as exc:  # a resample that cannot be set up or solved is a failed draw, not a crash
             log.info("bootstrap resample %d failed: %s", b, exc)
             failed += 1

@@ -56,6 +56,10 @@ class EstimationProblem:
         errors and intervals are in ``ExperimentFit.parameters`` (names ``name[experiment]``,
         also in the covariance and identifiability report); ``result.parameters`` holds their
         mean over the experiments.
+    judge_step : bool
+        Judge the fit at half the RK4 step too (the ``step_dependent`` finding; one more free run per
+        experiment). Off for the fits whose diagnostics nobody reads: held-out initial-state fits and
+        bootstrap refits.
 
     With no free parameter but free initial states the problem is an initial-state-only fit
     (used to start held-out experiments from estimated states).
@@ -66,7 +70,9 @@ class EstimationProblem:
 
     def __init__(self, model: Model, experiments: Experiment | Sequence[Experiment],
                  parameters: ParameterSet | Mapping[str, float] | None = None,
-                 options: EstimationOptions | None = None, per_experiment: Sequence[str] = ()) -> None:
+                 options: EstimationOptions | None = None, per_experiment: Sequence[str] = (),
+                 judge_step: bool = True) -> None:
+        self.judge_step = bool(judge_step)
         if not isinstance(model, Model):
             raise EstimationError(f"model must be a trms_id Model, got {type(model).__name__}")
         self.model = model
@@ -843,7 +849,7 @@ class EstimationProblem:
     def _checks_step(self) -> bool:
         """Whether the fit is judged at half the step too (explicit RK4 only: an adaptive method controls its error)."""
         integ = self.options.integrator
-        return integ.method == "rk4" and 2 * integ.substeps <= MAX_SUBSTEPS
+        return self.judge_step and integ.method == "rk4" and 2 * integ.substeps <= MAX_SUBSTEPS
 
     def _half_step_free_run(self, exp: Experiment, params: ParameterSet, x0: Mapping[str, float]) -> np.ndarray | None:
         """(N, ny) free run at twice the substeps, for :func:`~.diagnostics.step_findings` (None when not judged

@@ -129,7 +129,7 @@ def _fit_held_out(model: Model, params: ParameterSet, exp, integrator, options, 
     opts = replace(opts, multistart=1, uncertainty=UncertaintyOptions(method="gauss_newton"),
                    **({"integrator": integrator} if integrator is not None else {}))
     try:
-        res = EstimationProblem(model, exp, fixed, opts, per_experiment).solve()
+        res = EstimationProblem(model, exp, fixed, opts, per_experiment, judge_step=False).solve()
     except EstimationError as exc:
         log.warning("held-out initial-state fit of %s could not be set up: %s", exp.name, exc)
         return None, f"held-out initial-state fit could not be set up ({exc}); starting from the first sample"
