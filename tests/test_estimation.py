@@ -613,3 +613,33 @@ def test_small_well_determined_value_near_a_zero_bound_is_not_flagged():
     assert res.success and fc.stderr is not None and fc.stderr < 0.1
     assert fc.value == pytest.approx(0.5, abs=4 * fc.stderr)
     assert not fc.at_bound
+
+
+def test_a_warm_start_is_not_pushed_off_its_bound():
+    """A continuation starts where the stopped fit ended, often with parameters at bounds: with
+    ``warm_start`` IPOPT's first iterate is that point (its cost is the free-run cost there), while its cold
+    default moves it first (1 % bound push), which on the measured helicopter landed on a diverging free run."""
+    from pathlib import Path
+
+    from trms_id.data.synthetic import make_synthetic
+    from trms_id.discovery import ModelSpec
+    from trms_id.estimation import free_run
+    from trms_id.estimation.options import warm_start
+    from trms_id.models.registry import load_system_file
+
+    model = ModelSpec(load_system_file(Path(__file__).resolve().parent / "models" / "first_order.py")).build()
+    ds = make_synthetic(model, inputs={"u": [{"type": "square", "amplitude": 1.0, "frequency": 0.2}]},
+                        true_params={"K": 2.0, "T": 0.5, "b": 0.3}, duration=10.0, dt=0.05,
+                        noise={"y": {"sigma": 0.01}}, seed=2, name="lag")
+    exp = Experiment("lag", ds.t, ds.columns(["u"]), ds.columns(["y"]), ("y",), {"x": 0.0}, ())
+    start = model.parameters.with_values({"K": 1.5, "b": 0.3}).updated("T", value=0.2, lower=0.2)  # at its bound
+    opts = EstimationOptions(method="single_shooting", noise_sigma={"y": 0.01})
+    y0 = free_run(model, exp, start, {"x": 0.0}, opts.integrator)["y"]
+    cost0 = 0.5 * float(np.sum(((y0 - exp.y[:, 0]) / 0.01) ** 2))
+    cold = EstimationProblem(model, [exp], start, opts).solve()
+    warm = EstimationProblem(model, [exp], start, warm_start(opts)).solve()
+    assert warm.history[0].objective == pytest.approx(cost0, rel=1e-9)
+    assert abs(cold.history[0].objective - cost0) > 1e-3 * cost0  # the cold start was moved
+    assert warm.success and warm.cost == pytest.approx(cold.cost, rel=1e-6)  # the same optimum either way
+    # the user's own IPOPT options win
+    assert warm_start(EstimationOptions(ipopt_options={"bound_push": 0.1})).ipopt_options["bound_push"] == 0.1

@@ -22,6 +22,7 @@ from ..analysis.residuals import combine
 from ..effects import EffectLibrary, library_for, signal_scales
 from ..errors import EstimationError, ModelError, TrmsIdError
 from ..estimation import EstimationOptions, Experiment
+from ..estimation.options import warm_start
 from ..integrators import MAX_SUBSTEPS
 from ..params import ParameterSet
 from .acceptance import Baseline, NullRefit, Refit, assess, lr_test, refused, select
@@ -88,7 +89,8 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
     best = first
     if first.ok and not first.result.success:
         # Continuation: the solver stopped short (iteration limit, restoration): go on from where it stopped.
-        cont = run_fit_job(replace(job, label="nominal continuation", start=first.result.parameters))
+        cont = run_fit_job(replace(job, label="nominal continuation", start=first.result.parameters,
+                                   options=warm_start(job.options)))
         routes.append(("continuation from the stopped fit", cont))
         if _better(best, cont):
             best = cont

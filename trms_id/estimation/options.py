@@ -263,6 +263,26 @@ class EstimationOptions:
         return out
 
 
+#: how far IPOPT may move a warm start off a bound before its first iteration (absolute and relative to the
+#: bound interval, scaled variables); IPOPT's defaults (bound_push = bound_frac = 0.01) suit a cold start
+WARM_START_PUSH = 1e-8
+
+
+def warm_start(options: EstimationOptions) -> EstimationOptions:
+    """``options`` for a fit that continues from a point an earlier fit reached (a continuation).
+
+    Such a point often has parameters at their bounds; IPOPT's default bound push then moves it by 1 % of the
+    scaled value before the first iteration — a different point, whose free run can diverge. The measured
+    helicopter's viscous nominal stopped at its iteration limit at cost 1.332e7; its continuation was pushed to
+    a point where the free run is NaN (Invalid_Number_Detected at iteration 0) and its multiple-shooting
+    fallback ended at 1.378e8. With a push of 1e-8 the continuation starts at 1.332e7 and goes on to 1.311e7.
+    ``ipopt_options`` given by the user win.
+    """
+    return dataclasses.replace(options, ipopt_options={"bound_push": WARM_START_PUSH,
+                                                        "bound_frac": WARM_START_PUSH,
+                                                        **dict(options.ipopt_options)})
+
+
 def _clean_state_bounds(spec: Any, fail) -> dict[str, dict[str, float]]:
     """Plain-dict copy of ``state_bounds`` with every entry checked (numbers, not NaN, lower < upper)."""
     if not isinstance(spec, Mapping):
