@@ -255,9 +255,12 @@ def stiffest_mode(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray, ste
     jac = model._function("ode_jacobian_x", lambda: ca.Function(
         "ode_jacobian_x", [model.x, model.u, model.p], [ca.densify(ca.jacobian(xdot, model.x))]))
     rows = np.unique(np.linspace(0, x.shape[0] - 1, min(samples, x.shape[0])).astype(int))
+    n = model.nx
+    U = u[rows].T if u.size else np.zeros((0, rows.size))
+    A_all = np.asarray(jac.map(rows.size)(x[rows].T, U, np.tile(np.reshape(p, (-1, 1)), rows.size)), dtype=float)
     best = None
-    for k in rows:
-        A = np.asarray(jac(x[k], u[k] if u.size else np.zeros(0), p), dtype=float)
+    for k in range(rows.size):  # the Jacobians side by side: (nx, nx·samples)
+        A = A_all[:, k * n:(k + 1) * n]
         if not np.all(np.isfinite(A)):
             continue
         lam, vec = np.linalg.eig(A)

@@ -115,13 +115,10 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
     return best, routes, t_nominal, deferred
 
 
-def _follows_the_step(oc: FitOutcome, route_pairs) -> bool:
-    """True when the nominal is unusable because a route converged to a fit that depends on the integration step
-    (and on nothing else: a fit that did not converge anywhere is not helped by a finer step)."""
-    if oc.usable:
-        return False
-    return any(o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent
-               for _, o in route_pairs)
+def _step_artefacts(route_pairs) -> list[str]:
+    """The ``step_dependent`` findings of the routes that converged: fits that follow the integration step."""
+    return [o.step_dependent for _, o in route_pairs
+            if o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent]
 
 
 def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, runner, steps, nominal_oc,
@@ -132,15 +129,19 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
     state at RK4's stability limit) is no reference to blame an effect on; with the step halved (up to
     ``options.step_refinements`` times) the ODE, not the step, decides the fit. When a finer step gives a usable
     nominal, the whole run — residual force, scores, refits, held-out evaluation — uses that step, so every
-    "before" and "after" is at one integrator. Returns ``(estimation options, refined)``; ``refined`` is None when
-    nothing changed, else ``(nominal outcome, deferred multistart, configured-start wall time, note)``. The routes
-    tried at each step are appended to ``route_pairs`` (labelled with their substeps).
+    "before" and "after" is at one integrator. A nominal that did not converge anywhere is not helped by a finer
+    step and is left alone.
+
+    Returns ``(estimation options, nominal outcome, deferred multistart, configured-start wall time, note)``: the
+    outcome (and what goes with it) is None unless a finer step gave a usable nominal; ``note`` says what was
+    done ("" when nothing was tried). The routes tried at each step are appended to ``route_pairs`` (labelled
+    with their substeps).
     """
     integ = est.integrator
     first = integ.substeps
     tried = 0
-    while (_follows_the_step(nominal_oc, route_pairs) and integ.method == "rk4" and tried < options.step_refinements
-           and 2 * integ.substeps <= MAX_SUBSTEPS):
+    while (not nominal_oc.usable and _step_artefacts(route_pairs) and integ.method == "rk4"
+           and tried < options.step_refinements and 2 * integ.substeps <= MAX_SUBSTEPS):
         tried += 1
         integ = replace(integ, substeps=2 * integ.substeps)
         fine = replace(est, integrator=integ)
@@ -151,15 +152,14 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
         if oc.usable:
             note = (f"the nominal at {first} RK4 substeps per sample followed the integrator's discretisation "
                     f"(step_dependent); the whole run uses {integ.substeps}")
-            return fine, (oc, deferred, t_fine, note)
+            return fine, oc, deferred, t_fine, note
         if deferred is not None:  # pragma: no cover - a deferred multistart comes only with a usable nominal
             deferred[1].cancel()
         nominal_oc = oc
-    if tried:
-        counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
-        return est, (None, None, None, f"fitted again with {counts} RK4 substeps per sample: no usable nominal "
-                                       "at those steps either")
-    return est, None
+    counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
+    note = f"fitted again with {counts} RK4 substeps per sample: no usable nominal at those steps either" \
+        if tried else ""
+    return est, None, None, None, note
 
 
 def _routes(pairs, used: FitOutcome) -> list[NominalRoute]:
@@ -272,12 +272,10 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     nominal_oc, route_pairs, t_nominal, deferred = fit_nominal(spec, params0, splits, est, sigma, options, runner,
                                                                steps, defer=True)
     t_budget = t_nominal  # the refits' time budget is in units of a nominal fit at the step they run at
-    est, refined = _refine_step(spec, params0, splits, est, sigma, options, runner, steps, nominal_oc, route_pairs)
-    step_note = ""
-    if refined is not None and refined[0] is not None:
-        nominal_oc, deferred, t_budget, step_note = refined
-    elif refined is not None:
-        step_note = refined[3]
+    est, refined, refined_deferred, t_refined, step_note = _refine_step(spec, params0, splits, est, sigma, options,
+                                                                         runner, steps, nominal_oc, route_pairs)
+    if refined is not None:
+        nominal_oc, deferred, t_budget = refined, refined_deferred, t_refined
     model0 = spec.build()
 
     def sized(lib, oc):
@@ -318,8 +316,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             why = nominal_oc.error
         elif not res.success:
             why = f"the solver stopped with {res.status}"
-            artefacts = [oc.step_dependent for _, oc in route_pairs
-                         if oc.ok and oc.result.success and oc.step_dependent]
+            artefacts = _step_artefacts(route_pairs)
             why += (f"; the routes that converged reached fits that depend on the integration step "
                     f"({artefacts[0]})" if artefacts else " (continuation and multistart did not converge either)")
         elif not math.isfinite(float(res.cost)):

@@ -20,8 +20,8 @@ from ..params import ParameterSet
 from ..simulation import simulate_from_states, simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
-from .diagnostics import (STIFF_LAM_H, diagnose, diverged, ljung_box_p, output_baselines, record_findings, starts_at_best,
-                          step_findings)
+from .diagnostics import (STIFF_LAM_H, diagnose, diverged, ljung_box_p, output_baselines, record_findings,
+                          starts_at_best, step_findings)
 from .experiment import Experiment
 from .freerun import free_run, metrics
 from .intervals import IntervalFunctions
@@ -692,11 +692,12 @@ class EstimationProblem:
                 gaps = None
 
         # --- free runs of the fit and of the starting model --------------------------------------
-        sims, mets, y_fit, y_start, y_fine = [], [], [], [], []
+        sims, mets, y_fit, y_start, y_fine, params_e = [], [], [], [], [], []
         for e, exp in enumerate(self.experiments):
             x0_map = {st: float(v) for st, v in zip(m.state_names, x0s[e] * self._x_scale)}
             p_e = fitted if not self.per_experiment else \
                 self.parameters.with_values(dict(zip(self.parameters.names, self._p_experiment(theta, e))))
+            params_e.append(p_e)
             try:
                 sim = free_run(m, exp, p_e, x0_map, opts.integrator)
                 met = metrics(exp.y, np.column_stack([sim[o] for o in exp.outputs]), exp.outputs)
@@ -796,19 +797,8 @@ class EstimationProblem:
             else:
                 record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
             if self._checks_step():
-                found = step_findings(exp.name, exp.y, y_fit[e], y_fine[e], [weights[o] for o in exp.outputs],
-                                      opts.integrator.substeps)
-                if found and sims[e] is not None:  # name the mode that sits at the step's limit, if one does
-                    p_e = self._p_experiment(theta, e) if self.per_experiment else fitted.values
-                    try:
-                        mode = stiffest_mode(m, sims[e].x, exp.u, np.asarray(p_e, dtype=float),
-                                             opts.integrator.explicit_step(exp.dt))
-                    except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-                        log.info("no stiffness diagnosis for %s: %s", exp.name, exc)  # the finding stands alone
-                        mode = None
-                    if mode is not None and mode.lam_h > STIFF_LAM_H:
-                        found = [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found]
-                record_notes += found
+                record_notes += self._step_notes(exp, y_fit[e], y_fine[e], sims[e], params_e[e],
+                                                 [weights[o] for o in exp.outputs])
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
@@ -850,6 +840,22 @@ class EstimationProblem:
         """Whether the fit is judged at half the step too (explicit RK4 only: an adaptive method controls its error)."""
         integ = self.options.integrator
         return self.judge_step and integ.method == "rk4" and 2 * integ.substeps <= MAX_SUBSTEPS
+
+    def _step_notes(self, exp: Experiment, y_fit, y_fine, sim, params: ParameterSet, weights) -> list:
+        """:func:`~.diagnostics.step_findings` of one training experiment, naming the mode that sits at RK4's
+        stability limit (:func:`~trms_id.integrators.stiffest_mode`) when one does."""
+        integ = self.options.integrator
+        found = step_findings(exp.name, exp.y, y_fit, y_fine, weights, integ.substeps)
+        if not found or sim is None:
+            return found
+        try:
+            mode = stiffest_mode(self.model, sim.x, exp.u, params.values, integ.explicit_step(exp.dt))
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+            log.info("no stiffness diagnosis for %s: %s", exp.name, exc)  # the finding stands alone
+            return found
+        if mode is None or mode.lam_h <= STIFF_LAM_H:
+            return found
+        return [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found]
 
     def _half_step_free_run(self, exp: Experiment, params: ParameterSet, x0: Mapping[str, float]) -> np.ndarray | None:
         """(N, ny) free run at twice the substeps, for :func:`~.diagnostics.step_findings` (None when not judged
