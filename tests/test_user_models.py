@@ -396,3 +396,84 @@ def test_the_fastest_mode_is_named_with_its_time_constant_and_state():
     assert mode.state == model.state_names[int(np.argmax(np.abs(vec[:, fastest])))]
     assert mode.lam_h == pytest.approx(0.004 * abs(lam[fastest]), rel=1e-9)
     assert stiffest_mode(model, x * np.nan, np.zeros((50, 1)), model.parameters.values, step=0.004) is None
+
+
+def test_the_parameter_that_sets_the_fastest_mode_is_named_with_the_side_of_its_bound():
+    """For dx/dt = (K·u − x)/T, λ = −1/T: d ln|λ|/d ln T = −1 exactly, K and the offset b do not move it. The
+    mode names T and says a lower bound keeps it off RK4's limit; with T fixed nothing is named."""
+    import numpy as np
+
+    from trms_id.integrators import stiffest_mode
+
+    model = ModelSpec(load_system_file(MODELS / "first_order.py")).build()
+    names = model.parameters.names
+    x = np.linspace(0.0, 1.0, 30).reshape(-1, 1)
+    p = model.parameters.with_values({"T": 0.04}).values
+    mode = stiffest_mode(model, x, np.ones((30, 1)), p, step=0.1, free=range(len(names)))
+    assert mode.parameter == "T" and mode.elasticity == pytest.approx(-1.0, abs=1e-6)
+    assert "lower bound on T" in mode.remedy() and "lower bound on T" in mode.sentence()
+    fixed_t = [i for i, n in enumerate(names) if n != "T"]
+    mode = stiffest_mode(model, x, np.ones((30, 1)), p, step=0.1, free=fixed_t)
+    assert mode.parameter is None and "parameters that set it" in mode.remedy()
+
+
+def test_step_refinement_stops_when_the_fit_moves_its_fastest_mode_to_each_new_limit(monkeypatch):
+    """_refine_step's control flow on scripted nominal fits: a nominal whose converged fit puts state ``w`` at
+    RK4's limit (|λ|·h = 2.7) at every step chases the step with its time constant; after the first refinement
+    shows that (τ halved with the step) the second is not tried, and the note names the parameter and the bound
+    that would keep it off the limit. A mode that does not follow (same τ at the finer step) is refined again."""
+    from types import SimpleNamespace
+
+    from trms_id.discovery import loop
+    from trms_id.integrators import IntegratorOptions, StiffMode
+
+    def outcome(h, tau):
+        diag = SimpleNamespace(stiff_modes={"train1": StiffMode("w", tau, h, "T_w", -1.0)})
+        return SimpleNamespace(ok=True, usable=False, step_dependent="follows the step",
+                               result=SimpleNamespace(success=True, cost=1.0, diagnostics=diag))
+
+    def run(tau_of_step):
+        calls = []
+
+        def fake_fit(spec, params, splits, est, *args, **kwargs):
+            calls.append(est.integrator.substeps)
+            h = 0.04 / est.integrator.substeps
+            oc = outcome(h, tau_of_step(h))
+            return oc, [("configured start", oc)], 1.0, None
+
+        monkeypatch.setattr(loop, "fit_nominal", fake_fit)
+        est = EstimationOptions(integrator=IntegratorOptions(method="rk4", substeps=3))
+        first = outcome(0.04 / 3, tau_of_step(0.04 / 3))
+        pairs = [("configured start", first)]
+        res = loop._refine_step(None, None, None, est, None, DiscoveryOptions(step_refinements=2), None, [], first,
+                                pairs)
+        return calls, res[-1], pairs
+
+    calls, note, pairs = run(lambda h: h / 2.7)  # the fit's time constant follows the step
+    assert calls == [6]
+    assert "followed the step" in note and "lower bound on T_w" in note and "not tried" in note
+    assert [label for label, _ in pairs] == ["configured start", "configured start at 6 substeps"]
+    calls, note, _ = run(lambda h: 0.005)  # a fixed fast mode: a finer step may settle it, so both are tried
+    assert calls == [6, 12] and "6 and 12 RK4 substeps" in note
+
+
+def test_the_best_nominal_route_is_the_usable_one_then_the_lowest_finite_cost():
+    """loop._better orders nominal routes: usable beats unusable whatever the costs; between two unusable fits
+    (a stopped fit and its continuation) the lower finite cost wins, so the multistart and the diagnosis start
+    from the best point reached; a route without a result never replaces one with a finite cost."""
+    import math
+    from types import SimpleNamespace
+
+    from trms_id.discovery.loop import _better
+
+    def oc(cost, usable=False, ok=True):
+        return SimpleNamespace(ok=ok, usable=usable, result=SimpleNamespace(cost=cost) if ok else None)
+
+    stopped, continued, failed = oc(1.332e7), oc(1.311e7), oc(math.nan, ok=False)
+    assert _better(stopped, continued) and not _better(continued, stopped)
+    assert not _better(stopped, failed) and _better(failed, stopped)
+    assert not _better(stopped, oc(math.inf))
+    usable = oc(2e7, usable=True)
+    assert _better(continued, usable) and not _better(usable, continued)
+    assert _better(usable, oc(1e7, usable=True)) and not _better(usable, oc(3e7, usable=True))
+    assert _better(None, stopped) and not _better(None, failed)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -223,29 +223,53 @@ RK4_REAL_LIMIT = 2.785
 
 @dataclass(frozen=True)
 class StiffMode:
-    """The fastest mode of a model's linearisation along a trajectory, against the explicit step ``h``."""
+    """The fastest mode of a model's linearisation along a trajectory, against the explicit step ``h``.
+
+    ``parameter`` is the free parameter whose relative change moves the mode most (largest
+    |d ln|λ| / d ln p|, ``elasticity``; None when no free parameter moves it): a time constant has −1, a
+    damping or a stiffness over an inertia +1. A fit that puts this mode at RK4's limit at one step and again
+    at the limit of the halved step is driving that parameter with the step, not with the data.
+    """
 
     state: str  # the state that carries most of the mode (largest eigenvector component)
     time_constant: float  # 1/|λ| (s)
     step: float  # the RK4 step h (s)
+    parameter: str | None = None
+    elasticity: float | None = None
 
     @property
     def lam_h(self) -> float:
         return self.step / self.time_constant
 
+    def remedy(self) -> str:
+        """What keeps the fit off the limit: a bound on the parameter that sets the mode, on the side that slows it."""
+        if self.parameter is None or not self.elasticity:
+            return "a physical lower bound on the parameters that set it"
+        side = "lower" if self.elasticity < 0 else "upper"
+        return (f"a physical {side} bound on {self.parameter} (the parameter that sets it: "
+                f"d ln|λ|/d ln {self.parameter} = {self.elasticity:.2g})")
+
     def sentence(self) -> str:
         return (f"along the fit's free run the fastest mode, mostly in state {self.state}, has a time constant of "
                 f"{self.time_constant:.3g} s against the RK4 step {self.step:.3g} s (|λ|·h = {self.lam_h:.3g}; RK4's "
                 f"stability limit is {RK4_REAL_LIMIT}): the parameters that set that time constant ran to where the "
-                "discrete step, not the ODE, shapes the response — a physical lower bound on them (or more "
-                "substeps) keeps the fit off that limit")
+                f"discrete step, not the ODE, shapes the response — {self.remedy()} (or more substeps) keeps the "
+                "fit off that limit")
+
+    def follows(self, coarser: "StiffMode") -> bool:
+        """True when this mode (at a finer step) is ``coarser``'s mode moved to the finer step's limit: the same
+        state, still past |λ|·h = 2, and faster by at least 1.5× — the fit chases the step rather than settling
+        on a time constant of the ODE, so a still finer step would only move it again."""
+        return (self.state == coarser.state and self.lam_h > 2.0 and self.step < coarser.step
+                and self.time_constant * 1.5 <= coarser.time_constant)
 
 
 def stiffest_mode(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray, step: float,
-                  samples: int = 200) -> StiffMode | None:
+                  samples: int = 200, free: Sequence[int] = ()) -> StiffMode | None:
     """The mode with the largest |λ| of ∂f/∂x at up to ``samples`` points of a trajectory ``x`` (N, nx) under
     inputs ``u`` (N, nu); None for a DAE whose algebraic equations are nonlinear in z or a trajectory that
-    is not finite."""
+    is not finite. ``free``: indices of the parameters that may name the mode (central differences of ln|λ| in
+    ln p at the point of the fastest mode; parameters at zero cannot be scaled and are skipped)."""
     if model.nx == 0 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         return None
     try:
@@ -256,6 +280,7 @@ def stiffest_mode(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray, ste
         "ode_jacobian_x", [model.x, model.u, model.p], [ca.densify(ca.jacobian(xdot, model.x))]))
     rows = np.unique(np.linspace(0, x.shape[0] - 1, min(samples, x.shape[0])).astype(int))
     n = model.nx
+    p = np.asarray(p, dtype=float).reshape(-1)
     U = u[rows].T if u.size else np.zeros((0, rows.size))
     A_all = np.asarray(jac.map(rows.size)(x[rows].T, U, np.tile(np.reshape(p, (-1, 1)), rows.size)), dtype=float)
     best = None
@@ -266,7 +291,31 @@ def stiffest_mode(model: Model, x: np.ndarray, u: np.ndarray, p: np.ndarray, ste
         lam, vec = np.linalg.eig(A)
         i = int(np.argmax(np.abs(lam)))
         if best is None or abs(lam[i]) > best[0]:
-            best = (abs(lam[i]), int(np.argmax(np.abs(vec[:, i]))))
+            best = (abs(lam[i]), int(np.argmax(np.abs(vec[:, i]))), k)
     if best is None or best[0] == 0:
         return None
-    return StiffMode(model.state_names[best[1]], 1.0 / best[0], float(step))
+    name, elasticity = _mode_parameter(jac, x[rows[best[2]]], U[:, best[2]], p, free, model.parameters.names)
+    return StiffMode(model.state_names[best[1]], 1.0 / best[0], float(step), name, elasticity)
+
+
+def _mode_parameter(jac, x, u, p, free: Sequence[int], names) -> tuple[str | None, float | None]:
+    """The free parameter with the largest |d ln max|λ| / d ln p| at one point, and that elasticity."""
+    rel = 1e-4
+    best: tuple[str | None, float | None] = (None, None)
+    for i in free:
+        if p[i] == 0 or not math.isfinite(p[i]):
+            continue
+        spread = []
+        for f in (1 + rel, 1 - rel):
+            q = p.copy()
+            q[i] *= f
+            A = np.asarray(jac(x, u, q), dtype=float)
+            if not np.all(np.isfinite(A)):
+                break
+            spread.append(float(np.max(np.abs(np.linalg.eigvals(A)))))
+        if len(spread) < 2 or min(spread) <= 0:
+            continue
+        e = (math.log(spread[0]) - math.log(spread[1])) / (math.log(1 + rel) - math.log(1 - rel))
+        if abs(e) > 1e-3 and (best[1] is None or abs(e) > abs(best[1])):
+            best = (names[i], e)
+    return best

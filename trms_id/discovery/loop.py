@@ -62,11 +62,19 @@ def _route(label: str, oc: FitOutcome, used: bool = False) -> NominalRoute:
     return NominalRoute(label, cost, bool(res is not None and res.success), status, oc.wall_time, used, oc.error)
 
 
+def _finite_cost(oc: FitOutcome | None) -> float:
+    return float(oc.result.cost) if oc is not None and oc.ok and math.isfinite(float(oc.result.cost)) else math.inf
+
+
 def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
-    """True when ``b`` is a better nominal than ``a``: usable where ``a`` is not, or usable with a lower cost."""
-    if a is None or not a.usable:
-        return b.usable or (a is None and b.ok)
-    return b.usable and float(b.result.cost) < float(a.result.cost)
+    """True when ``b`` is a better nominal than ``a``: usable where ``a`` is not, or lower in cost and no less
+    usable. Between two unusable fits the lower finite cost wins, so a multistart, the diagnosis and the report
+    start from the best point any route reached (a continuation that went on from a stopped fit)."""
+    if b.usable != (a is not None and a.usable):
+        return b.usable
+    if a is None:
+        return b.ok
+    return _finite_cost(b) < _finite_cost(a)
 
 
 def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOptions, sigma, options, runner,
@@ -121,6 +129,17 @@ def _step_artefacts(route_pairs) -> list[str]:
             if o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent]
 
 
+def _limit_modes(route_pairs) -> list:
+    """The :class:`~trms_id.integrators.StiffMode` of every converged step-dependent route's training records."""
+    return [m for _, o in route_pairs if o.ok and o.result.success and o.step_dependent
+            for m in getattr(o.result.diagnostics, "stiff_modes", {}).values()]
+
+
+def _chased(coarse_modes, fine_modes):
+    """A (coarse, fine) pair of modes where the fit moved the same state to the finer step's limit, or None."""
+    return next(((c, f) for f in fine_modes for c in coarse_modes if f.follows(c)), None)
+
+
 def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, runner, steps, nominal_oc,
                  route_pairs):
     """The remedy the ``step_dependent`` finding names, applied: halve the RK4 step and seek the nominal again.
@@ -130,7 +149,9 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
     ``options.step_refinements`` times) the ODE, not the step, decides the fit. When a finer step gives a usable
     nominal, the whole run — residual force, scores, refits, held-out evaluation — uses that step, so every
     "before" and "after" is at one integrator. A nominal that did not converge anywhere is not helped by a finer
-    step and is left alone.
+    step and is left alone. Refinement stops early when the finer step's fit moved the same state's mode to the
+    new limit (:meth:`~trms_id.integrators.StiffMode.follows`): the fit then chases the step with a parameter
+    (named in the note), and more substeps would only move it again.
 
     Returns ``(estimation options, nominal outcome, deferred multistart, configured-start wall time, note)``: the
     outcome (and what goes with it) is None unless a finer step gave a usable nominal; ``note`` says what was
@@ -140,6 +161,7 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
     integ = est.integrator
     first = integ.substeps
     tried = 0
+    modes = _limit_modes(route_pairs)
     while (not nominal_oc.usable and _step_artefacts(route_pairs) and integ.method == "rk4"
            and tried < options.step_refinements and 2 * integ.substeps <= MAX_SUBSTEPS):
         tried += 1
@@ -156,6 +178,18 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
         if deferred is not None:  # pragma: no cover - a deferred multistart comes only with a usable nominal
             deferred[1].cancel()
         nominal_oc = oc
+        fine_modes = _limit_modes(pairs)
+        chased = _chased(modes, fine_modes)
+        if chased is not None:
+            # the fit moved its fastest mode to the new limit: a finer step would move it again, not settle it
+            c, f = chased
+            note = (f"fitted again with {integ.substeps} RK4 substeps per sample: the fastest mode, mostly in state "
+                    f"{f.state}, followed the step (time constant {c.time_constant:.3g} s at {first * 2 ** (tried - 1)}"
+                    f" substeps, {f.time_constant:.3g} s at {integ.substeps}; |λ|·h = {f.lam_h:.3g}), so a finer "
+                    "step is not tried: the fit uses the integrator to mimic a response the model's equations do not "
+                    f"produce — {f.remedy()} keeps it off the limit, and its residual then shows what is missing")
+            return est, None, None, None, note
+        modes = fine_modes
     counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
     note = f"fitted again with {counts} RK4 substeps per sample: no usable nominal at those steps either" \
         if tried else ""

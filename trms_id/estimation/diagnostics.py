@@ -128,6 +128,9 @@ class FitDiagnostics:
     cost_free_run: float = math.nan
     cost_start: float = math.nan
     whiteness: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    #: experiment -> :class:`~trms_id.integrators.StiffMode` of a step-dependent training record whose fastest
+    #: mode sits near RK4's stability limit (the structured form of the ``step_dependent`` message)
+    stiff_modes: Mapping[str, object] = field(default_factory=dict)
 
     @property
     def status(self) -> str:

@@ -789,7 +789,7 @@ class EstimationProblem:
         outs = [exp.outputs for exp in self.experiments]
         pooled = _pooled_means(ys, outs)
         weights = self._weights_by_output
-        record_notes, whiteness = [], {}
+        record_notes, whiteness, stiff_modes = [], {}, {}
         for e, exp in enumerate(self.experiments):
             if y_fit[e] is not None:
                 record_notes += record_findings(exp.name, exp.y, y_fit[e], exp.outputs)
@@ -797,13 +797,18 @@ class EstimationProblem:
             else:
                 record_notes += record_findings(exp.name, exp.y, None, exp.outputs)
             if self._checks_step():
-                record_notes += self._step_notes(exp, y_fit[e], y_fine[e], sims[e], params_e[e],
-                                                 [weights[o] for o in exp.outputs])
+                notes, mode = self._step_notes(exp, y_fit[e], y_fine[e], sims[e], params_e[e],
+                                               [weights[o] for o in exp.outputs])
+                record_notes += notes
+                if mode is not None:
+                    stiff_modes[exp.name] = mode
         baselines = output_baselines(ys, y_fit, y_start, outs)
         diagnostics = diagnose(rec.success, estimates + [pe for d in own.values() for pe in d.values()], unc.report,
                                baselines, records, _weighted_cost(ys, y_fit, outs, weights),
                                _weighted_cost(ys, y_start, outs, weights), whiteness, unc.method, record_notes,
                                best_cost=rec.cost)
+        if stiff_modes:
+            diagnostics = replace(diagnostics, stiff_modes=stiff_modes)
 
         fits = []
         off = nth
@@ -841,21 +846,23 @@ class EstimationProblem:
         integ = self.options.integrator
         return self.judge_step and integ.method == "rk4" and 2 * integ.substeps <= MAX_SUBSTEPS
 
-    def _step_notes(self, exp: Experiment, y_fit, y_fine, sim, params: ParameterSet, weights) -> list:
+    def _step_notes(self, exp: Experiment, y_fit, y_fine, sim, params: ParameterSet, weights):
         """:func:`~.diagnostics.step_findings` of one training experiment, naming the mode that sits at RK4's
-        stability limit (:func:`~trms_id.integrators.stiffest_mode`) when one does."""
+        stability limit (:func:`~trms_id.integrators.stiffest_mode`) and the parameter that sets it when one
+        does. Returns ``(findings, mode or None)``."""
         integ = self.options.integrator
         found = step_findings(exp.name, exp.y, y_fit, y_fine, weights, integ.substeps)
         if not found or sim is None:
-            return found
+            return found, None
         try:
-            mode = stiffest_mode(self.model, sim.x, exp.u, params.values, integ.explicit_step(exp.dt))
+            mode = stiffest_mode(self.model, sim.x, exp.u, params.values, integ.explicit_step(exp.dt),
+                                 free=[i for i, q in enumerate(params) if q.vary])
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
             log.info("no stiffness diagnosis for %s: %s", exp.name, exc)  # the finding stands alone
-            return found
+            return found, None
         if mode is None or mode.lam_h <= STIFF_LAM_H:
-            return found
-        return [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found]
+            return found, None
+        return [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found], mode
 
     def _half_step_free_run(self, exp: Experiment, params: ParameterSet, x0: Mapping[str, float]) -> np.ndarray | None:
         """(N, ny) free run at twice the substeps, for :func:`~.diagnostics.step_findings` (None when not judged
