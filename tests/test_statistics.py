@@ -537,3 +537,62 @@ def test_an_underflowed_p_value_reads_as_a_bound_not_as_zero():
     assert format_p(p) == "< 1e-300"
     assert format_p(3.2e-164) == "3.2e-164" and format_p(0.0123) == "0.0123"
     assert format_p(None) == "—" and format_p(float("nan")) == "—"
+
+
+def _records(y_nom, y, y_after, names):
+    """SplitEvaluation records (one output ``y``) of a baseline and of a refit on the same measured records."""
+    def recs(y_sim):
+        return {split: {n: {"y": y[n][:, None], "y_sim": y_sim[n][:, None], "outputs": ("y",)} for n in ns}
+                for split, ns in names.items()}
+    return recs(y_nom), recs(y_after)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_record_consistency_tells_a_shared_sensor_drift_from_per_record_wander(seed):
+    """A drift r·t shared by three records (two training, one validation) under white noise, refitted as one
+    slope: the change explains each record (gains near 1) and the records agree (p < 0.01)."""
+    from trms_id.discovery.acceptance import record_consistency
+    from trms_id.discovery.evaluation import SplitEvaluation
+
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 100.0, 500)
+    names = {"train": ("a", "b"), "validation": ("c",)}
+    flat = [n for ns in names.values() for n in ns]
+    nom = {n: np.sin(0.1 * t + i) for i, n in enumerate(flat)}
+    y = {n: nom[n] + 0.01 * t + 0.05 * rng.standard_normal(t.size) for n in flat}
+    # the refit: one slope for every record (least squares over the training records), as output.drift does
+    tt = np.concatenate([t for n in names["train"]])
+    rr = np.concatenate([y[n] - nom[n] for n in names["train"]])
+    after = {n: nom[n] + (tt @ rr / (tt @ tt)) * t for n in flat}
+    before_recs, after_recs = _records(nom, y, after, names)
+    gains, p = record_consistency(SplitEvaluation(before_recs), SplitEvaluation(after_recs), {"y": 0.05})
+    assert set(gains) == {"train:a", "train:b", "validation:c"}
+    assert all(abs(g - 1.0) < 0.1 for g in gains.values()) and p < 0.01
+
+
+def test_record_consistency_refuses_most_per_record_random_walks():
+    """A random walk per record, fitted as one pooled drift (the generic suite's drift null): the per-record
+    gains scatter, and in 200 draws fewer than a fifth are called shared at 5 % (30 here)."""
+    from trms_id.discovery.acceptance import record_consistency
+    from trms_id.discovery.evaluation import SplitEvaluation
+
+    t = np.linspace(0.0, 100.0, 500)
+    names = {"train": ("a", "b"), "validation": ("c",)}
+    flat = [n for ns in names.values() for n in ns]
+    shared = 0
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        nom = {n: np.zeros_like(t) for n in flat}
+        y = {n: np.cumsum(rng.standard_normal(t.size)) * 0.01 + 0.05 * rng.standard_normal(t.size) for n in flat}
+        tt = np.concatenate([t for n in names["train"]])
+        rr = np.concatenate([y[n] for n in names["train"]])
+        after = {n: (tt @ rr / (tt @ tt)) * t for n in flat}
+        before_recs, after_recs = _records(nom, y, after, names)
+        _, p = record_consistency(SplitEvaluation(before_recs), SplitEvaluation(after_recs), {"y": 0.05})
+        shared += p < 0.05
+    # three independent walks agree in sign and size rarely: about a quarter share the sign, fewer the size
+    assert shared < 0.2 * 200, shared
+    # fewer than two records with a change: the rule cannot apply
+    one = {"train": ("a",), "validation": ()}
+    b1, a1 = _records({"a": np.zeros_like(t)}, {"a": t * 0.01}, {"a": t * 0.01}, one)
+    assert math.isnan(record_consistency(SplitEvaluation(b1), SplitEvaluation(a1), {"y": 1.0})[1])

@@ -365,6 +365,7 @@ def test_a_nominal_that_follows_the_integrator_is_sought_again_at_a_finer_step_a
     folder, res = run_discover(cfg, tmp_path / "run", options=DiscoveryOptions(workers=1))
     coarse = [r for r in res.nominal_routes if "substeps" not in r.route]
     assert coarse and all("step-dependent" in r.status for r in coarse)  # every route at the configured step
+    assert not any("multistart" in r.route for r in coarse)  # the finer step is the remedy, not more starts
     assert res.substeps == 2 and "followed the integrator" in res.step_note
     assert res.verdict == "found" and res.found == ("lag@u",), (res.verdict, res.found, res.detail)
     fitted = {e.name: e for e in res.final_result.estimates}

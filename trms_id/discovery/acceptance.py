@@ -13,6 +13,8 @@ the nominal fit, or a null refit that ended lower). Rules, each giving a reason 
     significantly lower than the nominal, the candidate is judged against that null refit; a gain the null refit
     also reaches is an escape from a local optimum of the nominal, reported as "the nominal improved", never a
     discovery (:func:`trms_id.discovery.loop` applies this rule).
+(f) an effect on a measured output (offset, gain, drift: one parameter for every record) explains each record's
+    residual in the same sense (:func:`record_consistency`);
 
 Residual whiteness (Ljung–Box Q before/after) is reported; it vetoes only with ``whiteness_veto``.
 A decoy is never accepted: one that passes every rule is a failure of the rules, reported and refused.
@@ -137,6 +139,8 @@ class Refit:
     baseline: str = "nominal fit"
     n_tests: int = 1  # columns scored: the multiplicity of the LR test
     passed_rules: bool = False  # passed every rule (before the decoy refusal and the choice among passing ones)
+    record_gains: Mapping[str, float] = field(default_factory=dict)  # rule (f), output effects only
+    consistency_p: float = math.nan
 
     @property
     def val_drop(self) -> float:
@@ -157,6 +161,7 @@ class Refit:
                 "params_ok": self.params_ok, "residuals_improved": self.residuals_improved,
                 "ljung_box_q_before": _finite(self.q_before), "ljung_box_q_after": _finite(self.q_after),
                 "passed_rules": self.passed_rules, "accepted": self.accepted, "reasons": list(self.reasons),
+                "record_gains": dict(self.record_gains) or None, "consistency_p": _finite(self.consistency_p),
                 "null_refit": None if self.null is None else self.null.to_dict(),
                 "effect_parameters": self.effect_estimates(), "wall_time": self.wall_time,
                 "mse_after": ({s: self.evaluation.mse(s) for s in ("train", "validation", "test")}
@@ -165,6 +170,41 @@ class Refit:
 
 def _finite(v) -> float | None:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+
+def record_consistency(before: SplitEvaluation, after: SplitEvaluation,
+                       sigma: Mapping[str, float] | None) -> tuple[dict[str, float], float]:
+    """Per-record gains of a refit and the one-sided p-value that the records agree on it.
+
+    For each training and validation record k, with r_k = y − ŷ_before (the baseline's residual) and
+    d_k = ŷ_after − ŷ_before (what the refit changed), g_k = ⟨r_k, d_k⟩ / ⟨d_k, d_k⟩ (σ-weighted): 1 when the
+    change explains the record's residual, 0 when it is unrelated to it, negative when it goes the wrong way.
+    An effect shared by every record (a sensor's offset, gain or drift) gives g_k near 1 on each; a fit that
+    averages per-record wander (a random walk per record) gives gains of both signs. The p-value is the
+    one-sided t-test of mean g > 0 across the K records (K − 1 dof); NaN with fewer than two records whose
+    change is not zero (the rule then does not apply).
+    """
+    gains: dict[str, float] = {}
+    for split in ("train", "validation"):
+        for name, rb in before.records.get(split, {}).items():
+            ra = after.records.get(split, {}).get(name)
+            if ra is None:
+                continue
+            sig = np.array([float((sigma or {}).get(o, 1.0)) for o in rb["outputs"]])
+            r = (np.asarray(rb["y"]) - np.asarray(rb["y_sim"])) / sig
+            d = (np.asarray(ra["y_sim"]) - np.asarray(rb["y_sim"])) / sig
+            dd = float(np.sum(d * d))
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(d))) or dd <= 0:
+                continue
+            gains[f"{split}:{name}"] = float(np.sum(r * d)) / dd
+    g = np.array(list(gains.values()))
+    if g.size < 2:
+        return gains, math.nan
+    sd = float(np.std(g, ddof=1))
+    if sd == 0:
+        return gains, 0.0 if float(np.mean(g)) > 0 else 1.0
+    t = float(np.mean(g)) / (sd / math.sqrt(g.size))
+    return gains, float(stats.t.sf(t, g.size - 1))
 
 
 def params_admissible(result, names: Sequence[str]) -> bool:
@@ -220,12 +260,20 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
                        f"{n_tests} columns scored)")
     if not ok_params:
         reasons.append("effect parameter at a bound or without a finite confidence interval")
+    gains, consistency_p = {}, math.nan
+    if candidate.effect.acts_on == "output" and options.consistency_alpha > 0:
+        gains, consistency_p = record_consistency(baseline.evaluation, ev, sigma)
+        if not consistency_p < options.consistency_alpha:  # NaN (fewer than two records): the rule cannot apply
+            if math.isfinite(consistency_p):
+                reasons.append(f"the records disagree on this output effect: per-record gains "
+                               f"{', '.join(f'{v:.2g}' for v in gains.values())} (1: the change explains that "
+                               f"record's residual), p = {format_p(consistency_p)} for a shared effect")
     if thresholds(options).ljung_box_veto and not q_after < q_before:
         reasons.append("residual whiteness did not improve (Ljung–Box Q)")
     passed = not reasons
     return Refit(candidate, spec, model, res, ev, val_before, val_after, improved, len(per_before), lr, lr_p, lr_adj,
                  ok_params, q_after < q_before, q_before, q_after, passed, tuple(reasons), outcome.tests, null, None,
-                 outcome.wall_time, baseline.source, n_tests, passed)
+                 outcome.wall_time, baseline.source, n_tests, passed, gains, consistency_p)
 
 
 # --- the choice among passing candidates ----------------------------------------------------------------

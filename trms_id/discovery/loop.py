@@ -78,8 +78,13 @@ def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
 
 
 def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOptions, sigma, options, runner,
-                steps: list, defer: bool = False):
+                steps: list, defer: bool = False, finer_next: bool = False):
     """The nominal at its best: the configured start, a continuation when it stops short, a multistart when suspect.
+
+    ``finer_next``: a finer integration step will be tried when this one's nominal follows the step
+    (:func:`_refine_step`), so a converged step-dependent nominal gets no multistart here — the refinement is
+    the remedy its finding names, and at the step that fits it the best cost is the artifact again (the
+    helicopter pitch: configured start 894.9, multistart 895.7 and 896.1, all step-dependent, stop 27).
 
     Returns ``(best outcome, routes as (label, outcome) pairs, wall time of the configured-start fit, deferred)``.
     With ``defer`` on a parallel ``runner``, the multistart of a *usable* nominal with parameters at bounds is
@@ -106,7 +111,9 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
         steps.append(StepRecord("nominal fit", "failed", first.error or "no result", -1, first.wall_time))
     suspect = not best.usable or bool(best.ok and _at_bounds(best.result))
     deferred = None
-    if suspect and options.suspect_starts > options.nominal_starts:
+    if finer_next and best.ok and best.result.success and best.step_dependent:
+        log.info("the nominal follows the integration step: its multistart is left to the finer step")
+    elif suspect and options.suspect_starts > options.nominal_starts:
         start = best.result.parameters if best.ok else params
         ms_job = replace(job, label="nominal multistart", start=start,
                          options=replace(est, multistart=options.suspect_starts, seed=est.seed))
@@ -140,6 +147,11 @@ def _chased(coarse_modes, fine_modes):
     return next(((c, f) for f in fine_modes for c in coarse_modes if f.follows(c)), None)
 
 
+def _can_refine(integ, tried: int, options) -> bool:
+    """Whether :func:`_refine_step` may halve an RK4 step once more (refinements left, substeps within bounds)."""
+    return integ.method == "rk4" and tried < options.step_refinements and 2 * integ.substeps <= MAX_SUBSTEPS
+
+
 def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, runner, steps, nominal_oc,
                  route_pairs):
     """The remedy the ``step_dependent`` finding names, applied: halve the RK4 step and seek the nominal again.
@@ -162,14 +174,13 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
     first = integ.substeps
     tried = 0
     modes = _limit_modes(route_pairs)
-    while (not nominal_oc.usable and _step_artefacts(route_pairs) and integ.method == "rk4"
-           and tried < options.step_refinements and 2 * integ.substeps <= MAX_SUBSTEPS):
+    while (not nominal_oc.usable and _step_artefacts(route_pairs) and _can_refine(integ, tried, options)):
         tried += 1
         integ = replace(integ, substeps=2 * integ.substeps)
         fine = replace(est, integrator=integ)
         log.info("the nominal follows the integration step: fitting it again with %d RK4 substeps", integ.substeps)
         oc, pairs, t_fine, deferred = fit_nominal(spec, params0, splits, fine, sigma, options, runner, steps,
-                                                  defer=True)
+                                                  defer=True, finer_next=_can_refine(integ, tried, options))
         route_pairs.extend((f"{label} at {integ.substeps} substeps", o) for label, o in pairs)
         if oc.usable:
             note = (f"the nominal at {first} RK4 substeps per sample followed the integrator's discretisation "
@@ -304,7 +315,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
           resize=None):
     initial_names = tuple(a.name for a in active)
     nominal_oc, route_pairs, t_nominal, deferred = fit_nominal(spec, params0, splits, est, sigma, options, runner,
-                                                               steps, defer=True)
+                                                               steps, defer=True,
+                                                               finer_next=_can_refine(est.integrator, 0, options))
     t_budget = t_nominal  # the refits' time budget is in units of a nominal fit at the step they run at
     est, refined, refined_deferred, t_refined, step_note = _refine_step(spec, params0, splits, est, sigma, options,
                                                                          runner, steps, nominal_oc, route_pairs)

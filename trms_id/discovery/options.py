@@ -59,6 +59,14 @@ class DiscoveryOptions:
         a usable nominal, the whole run uses the finer step. 0 ends such a run ``nominal_failed``.
     alpha : float
         Family-wise level of the residual tests and of the likelihood-ratio test.
+    consistency_alpha : float
+        Level of the record-consistency rule for effects on a measured output (sensor offset, gain, drift:
+        one parameter shared by every record, :func:`~trms_id.discovery.acceptance.record_consistency`): the
+        refit's change of the output must explain each training and validation record's residual in the same
+        sense — the per-record gains are tested for a positive mean across records (one-sided t, K − 1 dof)
+        and the candidate is refused when p ≥ this level. A sensor wander that differs per record (a random
+        walk) fits a shared drift on average while the records disagree. 0.05: a veto, at the conventional level;
+        0 turns the rule off.
     min_improvement : float
         Relative drop of the validation free-run error (Σ MSE/σ² over outputs) an effect must give.
     confusable_rho : float
@@ -107,6 +115,7 @@ class DiscoveryOptions:
     library: tuple[str, ...] | None = None
     min_partial_r2: float = 0.0
     weak_window: int = 5
+    consistency_alpha: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("max_additions", "top_k", "max_refits", "lags", "weak_window", "workers", "nominal_starts",
@@ -119,7 +128,7 @@ class DiscoveryOptions:
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise EstimationError(f"discovery.{name}: must be a non-negative integer, got {v!r}")
         for name in ("alpha", "min_improvement", "confusable_rho", "ambiguity_margin", "decoy_margin",
-                     "ambiguity_max", "ambiguity_alpha", "min_partial_r2"):
+                     "ambiguity_max", "ambiguity_alpha", "min_partial_r2", "consistency_alpha"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1:
                 raise EstimationError(f"discovery.{name}: must be a number in [0, 1), got {v!r}")
