@@ -219,6 +219,9 @@ def sample_step_inputs(U: np.ndarray, hold: str) -> np.ndarray:
 #: RK4's stability limit on the negative real axis: the one-step factor R(λh) of a decaying mode stays within
 #: [−1, 1] only for λh ≥ −2.785; approaching it, R rises back to 1 and the discrete state hardly decays at all
 RK4_REAL_LIMIT = 2.785
+#: a step-dependent fit's fastest mode is named when |λ|·h exceeds this: RK4's one-step factor is then far
+#: from e^(λh) (at λh = −2: 0.33 against 0.14), on the way to its stability limit (−2.785)
+STIFF_LAM_H = 2.0
 
 
 @dataclass(frozen=True)
@@ -253,14 +256,14 @@ class StiffMode:
         return (f"along the fit's free run the fastest mode, mostly in state {self.state}, has a time constant of "
                 f"{self.time_constant:.3g} s against the RK4 step {self.step:.3g} s (|λ|·h = {self.lam_h:.3g}; RK4's "
                 f"stability limit is {RK4_REAL_LIMIT}): the parameters that set that time constant ran to where the "
-                f"discrete step, not the ODE, shapes the response — {self.remedy()} (or more substeps) keeps the "
+                f"discrete step, not the ODE, shapes the response — {self.remedy()}, or more substeps, keeps the "
                 "fit off that limit")
 
     def follows(self, coarser: "StiffMode") -> bool:
         """True when this mode (at a finer step) is ``coarser``'s mode moved to the finer step's limit: the same
-        state, still past |λ|·h = 2, and faster by at least 1.5× — the fit chases the step rather than settling
-        on a time constant of the ODE, so a still finer step would only move it again."""
-        return (self.state == coarser.state and self.lam_h > 2.0 and self.step < coarser.step
+        state, still past |λ|·h = :data:`STIFF_LAM_H`, and faster by at least 1.5× — the fit chases the step
+        rather than settling on a time constant of the ODE, so a still finer step would only move it again."""
+        return (self.state == coarser.state and self.lam_h > STIFF_LAM_H and self.step < coarser.step
                 and self.time_constant * 1.5 <= coarser.time_constant)
 
 

@@ -409,9 +409,6 @@ def whiteness_findings(pvalues: Mapping[str, Mapping[str, float]], method: str,
 #: a fit whose weighted free-run error grows more than this factor when the integration step is halved follows
 #: the integrator's discretisation (an unstable or inaccurate step), not the model's ODE
 STEP_DEPENDENT_RATIO = 4.0
-#: a step-dependent fit's fastest mode is named when |λ|·h exceeds this: RK4's one-step factor is then far
-#: from e^(λh) (at λh = −2: 0.33 against 0.14), on the way to its stability limit (−2.785)
-STIFF_LAM_H = 2.0
 
 
 def step_findings(name: str, y_meas: np.ndarray, y_fit: np.ndarray | None, y_fine: np.ndarray | None,

@@ -14,13 +14,13 @@ import numpy as np
 from scipy import stats
 
 from ..errors import EstimationError, ModelError
-from ..integrators import MAX_SUBSTEPS, stiffest_mode, transition
+from ..integrators import MAX_SUBSTEPS, STIFF_LAM_H, stiffest_mode, transition
 from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_from_states, simulate_states
 from .bootstrap import refit_draws
 from .. import interrupts
-from .diagnostics import (STIFF_LAM_H, diagnose, diverged, ljung_box_p, output_baselines, record_findings,
+from .diagnostics import (diagnose, diverged, ljung_box_p, output_baselines, record_findings,
                           starts_at_best, step_findings)
 from .experiment import Experiment
 from .freerun import free_run, metrics
