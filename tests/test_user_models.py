@@ -452,7 +452,7 @@ def test_step_refinement_stops_when_the_fit_moves_its_fastest_mode_to_each_new_l
 
     calls, note, pairs = run(lambda h: h / 2.7)  # the fit's time constant follows the step
     assert calls == [6]
-    assert "followed the step" in note and "lower bound on T_w" in note and "not tried" in note
+    assert "followed the step" in note and "lower bound on T_w" in note and "refinement stops here" in note
     assert [label for label, _ in pairs] == ["configured start", "configured start at 6 substeps"]
     calls, note, _ = run(lambda h: 0.005)  # a fixed fast mode: a finer step may settle it, so both are tried
     assert calls == [6, 12] and "6 and 12 RK4 substeps" in note

@@ -262,7 +262,7 @@ class StiffMode:
     def follows(self, coarser: "StiffMode") -> bool:
         """True when this mode (at a finer step) is ``coarser``'s mode moved to the finer step's limit: the same
         state, still past |λ|·h = :data:`STIFF_LAM_H`, and faster by at least 1.5× — the fit chases the step
-        rather than settling on a time constant of the ODE, so a still finer step would only move it again."""
+        rather than settling on a time constant of the ODE."""
         return (self.state == coarser.state and self.lam_h > STIFF_LAM_H and self.step < coarser.step
                 and self.time_constant * 1.5 <= coarser.time_constant)
 

@@ -163,7 +163,9 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
     "before" and "after" is at one integrator. A nominal that did not converge anywhere is not helped by a finer
     step and is left alone. Refinement stops early when the finer step's fit moved the same state's mode to the
     new limit (:meth:`~trms_id.integrators.StiffMode.follows`): the fit then chases the step with a parameter
-    (named in the note), and more substeps would only move it again.
+    (named in the note, with the bound that is the remedy). A still finer step is a gamble that costs more each
+    time: on the measured helicopter it moved the mode again (12 substeps, stop 27); on one mismatch case the
+    fit settled at 8 substeps (and then ended ``unexplained`` with a wrong effect first).
 
     Returns ``(estimation options, nominal outcome, deferred multistart, configured-start wall time, note)``: the
     outcome (and what goes with it) is None unless a finer step gave a usable nominal; ``note`` says what was
@@ -196,9 +198,10 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
             c, f = chased
             note = (f"fitted again with {integ.substeps} RK4 substeps per sample: the fastest mode, mostly in state "
                     f"{f.state}, followed the step (time constant {c.time_constant:.3g} s at {first * 2 ** (tried - 1)}"
-                    f" substeps, {f.time_constant:.3g} s at {integ.substeps}; |λ|·h = {f.lam_h:.3g}), so a finer "
-                    "step is not tried: the fit uses the integrator to mimic a response the model's equations do not "
-                    f"produce — {f.remedy()} keeps it off the limit, and its residual then shows what is missing")
+                    f" substeps, {f.time_constant:.3g} s at {integ.substeps}; |λ|·h = {f.lam_h:.3g}): the fit "
+                    "uses the integrator to mimic a response the model's equations do not produce, so refinement "
+                    "stops here (a finer step can move the mode again, or let the fit settle elsewhere) — "
+                    f"{f.remedy()} keeps it off the limit, and its residual then shows what is missing")
             return est, None, None, None, note
         modes = fine_modes
     counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
