@@ -35,7 +35,7 @@ model:
   add: []
 parameters:
   alpha_stop:
-    value: -0.30000082338186573
+    value: -0.30046483443048727
     lower: -0.8
     upper: -0.3
     vary: true
@@ -65,25 +65,25 @@ parameters:
     vary: false
     unit: m
   G:
-    value: 0.4082427375852292
+    value: 0.4147923720550867
     lower: 0.0
     upper: 5.0
     vary: true
     unit: N·m
   alpha_0:
-    value: 0.015470796552328891
+    value: 0.011485060244595518
     lower: -3.141592653589793
     upper: 0.5
     vary: true
     unit: rad
   H:
-    value: 0.04499393954649467
+    value: 0.04499409059750459
     lower: 0.0
     upper: 0.1
     vary: true
     unit: kg·m²
   T_m:
-    value: 0.023083322878927365
+    value: 0.023383052251884598
     lower: 0.02
     upper: 10.0
     vary: true
@@ -95,7 +95,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   T_t:
-    value: 1.1470245680476836
+    value: 1.0017409909810142
     lower: 0.02
     upper: 10.0
     vary: true
@@ -107,7 +107,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   thrust_p1_m:
-    value: 1.0487327901238859e-05
+    value: 0.0017616530634316319
     lower: 0.0
     upper: 10.0
     vary: true
@@ -119,19 +119,19 @@ parameters:
     vary: false
     unit: N
   thrust_p2_m:
-    value: 1.591906644312299
+    value: 1.6173751859743482
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_n2_m:
-    value: 1.5815330071521467
+    value: 1.6486111662454472
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   k_p_t:
-    value: 8.431994887802735e-06
+    value: 8.243584732625428e-06
     lower: 0.0
     upper: 0.001
     vary: true
@@ -155,13 +155,13 @@ parameters:
     vary: false
     unit: N·m·s/rad
   b_v:
-    value: 0.18644053680583011
+    value: 0.20355388501106356
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   b_h:
-    value: 0.0025334071434692657
+    value: 0.002487841194453777
     lower: 0.0
     upper: 10.0
     vary: true
