@@ -263,11 +263,10 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
     gains, consistency_p = {}, math.nan
     if candidate.effect.acts_on == "output" and options.consistency_alpha > 0:
         gains, consistency_p = record_consistency(baseline.evaluation, ev, sigma)
-        if not consistency_p < options.consistency_alpha:  # NaN (fewer than two records): the rule cannot apply
-            if math.isfinite(consistency_p):
-                reasons.append(f"the records disagree on this output effect: per-record gains "
-                               f"{', '.join(f'{v:.2g}' for v in gains.values())} (1: the change explains that "
-                               f"record's residual), p = {format_p(consistency_p)} for a shared effect")
+        if math.isfinite(consistency_p) and consistency_p >= options.consistency_alpha:  # NaN: cannot apply
+            reasons.append(f"the records disagree on this output effect: per-record gains "
+                           f"{', '.join(f'{v:.2g}' for v in gains.values())} (1: the change explains that "
+                           f"record's residual), p = {format_p(consistency_p)} for a shared effect")
     if thresholds(options).ljung_box_veto and not q_after < q_before:
         reasons.append("residual whiteness did not improve (Ljung–Box Q)")
     passed = not reasons

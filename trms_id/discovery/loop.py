@@ -111,7 +111,7 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
         steps.append(StepRecord("nominal fit", "failed", first.error or "no result", -1, first.wall_time))
     suspect = not best.usable or bool(best.ok and _at_bounds(best.result))
     deferred = None
-    if finer_next and best.ok and best.result.success and best.step_dependent:
+    if finer_next and _follows_step(best):
         log.info("the nominal follows the integration step: its multistart is left to the finer step")
     elif suspect and options.suspect_starts > options.nominal_starts:
         start = best.result.parameters if best.ok else params
@@ -130,15 +130,19 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
     return best, routes, t_nominal, deferred
 
 
+def _follows_step(o: FitOutcome) -> bool:
+    """A fit that converged to a finite cost and whose free run depends on the integration step."""
+    return bool(o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent)
+
+
 def _step_artefacts(route_pairs) -> list[str]:
     """The ``step_dependent`` findings of the routes that converged: fits that follow the integration step."""
-    return [o.step_dependent for _, o in route_pairs
-            if o.ok and o.result.success and math.isfinite(float(o.result.cost)) and o.step_dependent]
+    return [o.step_dependent for _, o in route_pairs if _follows_step(o)]
 
 
 def _limit_modes(route_pairs) -> list:
     """The :class:`~trms_id.integrators.StiffMode` of every converged step-dependent route's training records."""
-    return [m for _, o in route_pairs if o.ok and o.result.success and o.step_dependent
+    return [m for _, o in route_pairs if _follows_step(o)
             for m in getattr(o.result.diagnostics, "stiff_modes", {}).values()]
 
 
@@ -194,7 +198,7 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
         fine_modes = _limit_modes(pairs)
         chased = _chased(modes, fine_modes)
         if chased is not None:
-            # the fit moved its fastest mode to the new limit: a finer step would move it again, not settle it
+            # the fit moved its fastest mode to the new limit: it is chasing the step (a finer step is a gamble)
             c, f = chased
             note = (f"fitted again with {integ.substeps} RK4 substeps per sample: the fastest mode, mostly in state "
                     f"{f.state}, followed the step (time constant {c.time_constant:.3g} s at {first * 2 ** (tried - 1)}"
