@@ -161,3 +161,19 @@ def test_console_script_reports_errors_without_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "does not exist" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_an_error_in_a_user_models_equations_exits_2_naming_file_and_line(tmp_path, emps_data, capsys):
+    """A bug in the user's equations() (here a misspelt name on line 8) is the user's model error: exit 2 with
+    the file and line, like an import error of that file — not the tool's traceback and exit 1."""
+    model = tmp_path / "arm.py"
+    model.write_text("from trms_id.models.base import System\n\n\n"
+                     "class Arm(System):\n    name = 'user.arm'\n\n    def equations(self, b, options):\n"
+                     "        b.derivative(b.state('ang', 'rad', 'angle'), angvel)\n\n\nSYSTEM = Arm()\n")
+    assert main(["models", str(model)]) == 2
+    err = capsys.readouterr().err
+    assert f"{model}, line 8" in err and "NameError" in err and "angvel" in err
+    cfg = _config(tmp_path, emps_data, model={"file": str(model)})
+    assert main(["fit", str(cfg), "--quiet"]) == 2
+    assert "equations() failed" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()  # refused before any run folder

@@ -226,6 +226,31 @@ def test_cli_import_writes_dataset_spec_and_starter_config_mapped_to_a_model(tmp
     assert "delimiter" in capsys.readouterr().err
 
 
+def test_cli_import_semicolon_decimal_comma_and_an_input_matched_by_unit_is_held(tmp_path, capsys):
+    """A logger's 'Time [ms];Voltage [V];Angle [deg]' file with decimal commas: every row also splits into a
+    consistent number of fields at its commas, but only the semicolon gives numbers; the voltage column, matched
+    to trms.vertical's input u_v by its unit, is resampled by zero-order hold (a held input interpolated between
+    samples is biased), and the import spec written records that hold."""
+    t_ms = np.round(np.arange(200) * 20.0 + np.random.default_rng(4).uniform(-2, 2, 200), 3)
+    t_ms[0] = 0.0
+    volts = np.repeat([2.0, 5.0, 3.0, 4.0], 50)
+    rows = ["Time [ms];Voltage [V];Angle [deg]"] + [
+        f"{a:.3f};{b:.6f};{c:.5f}".replace(".", ",") for a, b, c in zip(t_ms, volts, 10 * np.sin(t_ms / 500))]
+    raw = tmp_path / "log.csv"
+    raw.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "out"
+    assert main(["import", str(raw), "--out", str(out), "--resample", "0.02", "--model", "trms.vertical"]) == 0, \
+        capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "delimiter ';'" in text
+    assert "Voltage          <- Voltage" in text and "[V], zero-order hold" in text
+    ds = read_dataset(out / "log.csv")
+    assert set(np.unique(ds["Voltage"])) <= {2.0, 5.0, 3.0, 4.0}  # held values only, never a blend
+    doc = yaml.safe_load((out / "log.fit.yaml").read_text())
+    assert doc["data"]["columns"] == {"u_v": "Voltage", "alpha_v": "Angle"}
+    assert yaml.safe_load((out / "log.import.yaml").read_text())["hold"] == ["Voltage"]
+
+
 def test_map_signals_by_name_then_unit():
     m = map_signals({"ALPHA_V": "rad", "volts": "V", "extra": "rad"}, [("u_v", "V")], [("alpha_v", "rad")])
     assert m.columns == {"alpha_v": "ALPHA_V", "u_v": "volts"} and m.how == {"alpha_v": "name", "u_v": "unit"}

@@ -130,11 +130,13 @@ def spec_from_args(args) -> dict:
 
 
 def cmd_import(args) -> int:
+    import dataclasses
+
     import yaml
 
     from ..data import write_dataset
     from ..data.importer import import_recording, parse_import_spec
-    from ..data.starter import starter_config
+    from ..data.starter import map_signals, starter_config
     from ..errors import ConfigError
 
     if args.name and len(args.files) > 1:
@@ -157,12 +159,22 @@ def cmd_import(args) -> int:
         inputs = tuple((s.name, s.unit) for s in model.inputs)
         outputs = tuple((s.name, s.unit) for s in model.outputs)
     out = Path(args.out)
-    written, columns, notes = [], {}, []
+    written, columns, notes, held_all = [], {}, [], set()
     for f in args.files:
         hold = None
         if spec.hold == () and inputs:
             hold = [n for n, _ in inputs]  # the model's inputs, under their own names
         res = import_recording(f, spec, name=args.name, hold=hold)
+        if hold is not None:
+            # the starter config maps the model's inputs to columns by name or, failing that, by unit: the
+            # columns it maps to the inputs are the ones held (a 'Voltage [V]' column driving input 'volts'
+            # was interpolated between samples before, biasing a held input)
+            mapped = map_signals({r.name: r.unit for r in res.signals}, inputs, outputs).columns
+            held = sorted({mapped.get(n, n) for n, _ in inputs})
+            if held != sorted(hold):
+                hold = held
+                res = import_recording(f, spec, name=args.name, hold=hold)
+            held_all.update(h for h in hold if any(r.name == h for r in res.signals))
         _print(f"{f}: {res.layout.get('delimiter') and 'delimiter ' + repr(res.layout['delimiter']) + ', ' or ''}"
                f"{res.time.summary()}")
         for r in res.signals:
@@ -187,8 +199,9 @@ def cmd_import(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     stem = args.name or Path(args.files[0]).stem
     spec_path = out / f"{stem}.import.yaml"
+    used = dataclasses.replace(spec, hold=tuple(sorted(held_all))) if held_all else spec  # the holds applied
     spec_path.write_text("# import spec used by trms-id import (give it to --spec, or as a data entry's import:)\n"
-                         + yaml.safe_dump(spec.to_dict(), sort_keys=False, allow_unicode=True), encoding="utf-8")
+                         + yaml.safe_dump(used.to_dict(), sort_keys=False, allow_unicode=True), encoding="utf-8")
     if args.raw_config:
         files = [os.path.relpath(Path(f).resolve(), out.resolve()) for f in args.files]
         text = starter_config(stem, files, columns, model=model_name, inputs=inputs, outputs=outputs,

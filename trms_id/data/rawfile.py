@@ -124,17 +124,23 @@ def _is_units_row(fields: list[str]) -> bool:
 
 
 def _detect_delimiter(lines: list[str], quotechar: str) -> str:
-    """The delimiter that splits the most sniffed lines into one consistent number (>1) of fields."""
-    best, best_score = ",", -1
+    """The delimiter that splits the most sniffed lines into all-numeric rows of more than one field, then the
+    most lines into one consistent number (>1) of fields.
+
+    Numeric rows first: a semicolon file with decimal commas (``0,5;2,75;-0,07``) splits into a consistent
+    number of fields at its commas too, but only the semicolon split gives numbers."""
+    best, best_score = ",", (-1, -1)
     for d in DELIMITERS:
-        counts = [len(_split(ln, d, quotechar)) for ln in lines if ln.strip()]
-        if not counts:
+        splits = [_split(ln, d, quotechar) for ln in lines if ln.strip()]
+        if not splits:
             continue
-        widths, freq = np.unique(counts, return_counts=True)
+        widths, freq = np.unique([len(f) for f in splits], return_counts=True)
         k = int(np.argmax(freq))
-        score = int(freq[k]) if widths[k] > 1 else 0
-        if score > best_score:
-            best, best_score = d, score
+        consistent = int(freq[k]) if widths[k] > 1 else 0
+        decimals = (".",) if d == "," else (".", ",")
+        numeric = sum(len(f) > 1 and any(_numeric_row(f, dec) for dec in decimals) for f in splits)
+        if (numeric, consistent) > best_score:
+            best, best_score = d, (numeric, consistent)
     return best
 
 

@@ -6,11 +6,12 @@ import copy
 import importlib
 import importlib.util
 import sys
+import traceback
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ..errors import ModelError
+from ..errors import ModelError, TrmsIdError
 from .base import Model, ModelBuilder, System, Term
 from .terms import make_term, parse_qualified
 
@@ -80,7 +81,7 @@ def load_system_file(path: str | Path) -> System:
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"model file {path} does not exist")
-    mod_name = f"trms_id_user_model_{abs(hash(str(path.resolve())))}"
+    mod_name = f"{_USER_MODULE_PREFIX}{abs(hash(str(path.resolve())))}"
     spec = importlib.util.spec_from_file_location(mod_name, path)
     if spec is None or spec.loader is None:
         raise ModelError(f"model file {path} cannot be imported")
@@ -97,6 +98,30 @@ def load_system_file(path: str | Path) -> System:
         if getattr(system, attr, None) is None and getattr(module, var, None) is not None:
             setattr(system, attr, getattr(module, var))
     return system
+
+
+#: module-name prefix of user model files (:func:`load_system_file`): their code is the user's, not the tool's
+_USER_MODULE_PREFIX = "trms_id_user_model_"
+
+
+def _run_equations(system: System, b: ModelBuilder, options: Mapping[str, Any]) -> None:
+    """``system.equations(b, options)``; an exception raised by a user model file's own code (a misspelt name,
+    a wrong CasADi operation) becomes a :class:`ModelError` naming the file and line, as an import error of
+    that file does. Exceptions of the tool's own systems stay what they are: those are the tool's bugs."""
+    module = sys.modules.get(type(system).__module__)
+    if not type(system).__module__.startswith(_USER_MODULE_PREFIX):
+        system.equations(b, options)
+        return
+    try:
+        system.equations(b, options)
+    except TrmsIdError:
+        raise
+    except Exception as exc:  # user code: report where it failed, do not crash with its traceback
+        path = getattr(module, "__file__", None) or "?"
+        frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename == path]
+        where = f"{path}, line {frames[-1].lineno}" if frames else path
+        raise ModelError(f"model {system.name}: equations() failed in {where}: {type(exc).__name__}: {exc}") \
+            from exc
 
 
 def load_model_source(source: str | Path) -> System:
@@ -179,7 +204,7 @@ def build_model(
             extra_sites.append(site)
     b = ModelBuilder(system.name, slots=system.slots, sites=system.sites, choices=choices,
                      extras=tuple(extras), extra_sites=tuple(extra_sites))
-    system.equations(b, resolved_options)
+    _run_equations(system, b, resolved_options)
     structure = {
         "system": system.name,
         "terms": {slot: (t.to_dict() if t is not None else "off") for slot, t in choices.items()},
