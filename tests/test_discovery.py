@@ -125,6 +125,23 @@ def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
 
 
 @pytest.mark.slow
+def test_an_earlier_addition_the_data_do_not_support_is_dropped_when_nothing_is_accepted():
+    """§1.8 when the run accepts nothing: Coulomb friction seeded as an earlier discovery (--previous) on data
+    without it was never re-tested (re-tests ran only after an acceptance), so it stayed in the final model with
+    its F_c fitted to the bound; it is re-tested once at the end and dropped."""
+    from trms_id.discovery import discover
+
+    sc = make_scenario(None, seed=0)
+    opt = discovery_options()
+    res = discover(sc.spec, sc.parameters, sc.splits, estimation_options(), opt,
+                   initial_additions=[("T1h", {"width": 0.01})])
+    assert res.found == () and res.initial == ("T1h",)
+    assert [d.name for d in res.dropped] == ["T1h"] and not res.dropped[0].kept
+    assert "fc_h" in res.nominal_result.parameters.names and "fc_h" not in res.final_model.parameters.names
+    assert res.final_spec.add == () and [r.name for r in res.iterations[-1].retests] == ["T1h"]
+
+
+@pytest.mark.slow
 def test_two_real_effects_are_both_kept():
     """Truth with Coulomb friction and a cubic cable; Coulomb seeded as an earlier discovery, T2 found by the
     loop: the re-test of Coulomb against the model with T2 passes, nothing is dropped."""
@@ -298,6 +315,43 @@ def test_discover_before_numbers_equal_fit_numbers(tmp_path):
     on_disk = json.loads((tmp_path / "disc" / "discovery.json").read_text())
     assert on_disk["verdict"] == expected and on_disk["exit_code"] == 0
     assert expected.replace("_", " ") in on_disk["headline"]
+
+
+def test_the_configs_discovery_section_sets_the_options_and_the_command_line_overrides_it(tmp_path, capsys):
+    """`discovery:` in a config holds DiscoveryOptions fields (the README's `discovery.step_refinements`):
+    checked when the config is read (a misspelt option or a value out of range is exit 2 naming it, for fit as
+    well, before any run folder), used by discover, overridden by the command line's flags."""
+    from pathlib import Path
+
+    import yaml
+
+    from trms_id.cli.discover import run_discover
+    from trms_id.cli.main import main
+
+    base = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml").read_text())
+    root = Path(__file__).resolve().parents[1] / "configs"
+
+    def write(discovery, name):
+        cfg = {**base, "discovery": discovery, "report": {"folder": str(tmp_path / name)}}
+        cfg["data"] = {k: ([str(root / e) for e in v] if k in ("train", "validation") else v)
+                       for k, v in base["data"].items()}
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        return path
+
+    for bad, msg in (({"step_refinement": 1}, "discovery.step_refinement: unknown discovery option"),
+                     ({"alpha": 1.5}, "discovery.alpha: must be a number in [0, 1)")):
+        for cmd in (["fit"], ["discover"]):
+            assert main(cmd + [str(write(bad, "bad")), "--out", str(tmp_path / "never")]) == 2
+            assert msg in capsys.readouterr().err
+        assert not (tmp_path / "never").exists()
+    good = write({"library": [], "workers": 1, "step_refinements": 0, "consistency_alpha": 0.01}, "good")
+    _, res = run_discover(good, tmp_path / "disc")
+    assert res.options.library == () and res.options.step_refinements == 0 and res.options.workers == 1
+    assert res.options.consistency_alpha == 0.01
+    assert yaml.safe_load((tmp_path / "disc" / "config.resolved.yaml").read_text())["discovery"]["workers"] == 1
+    _, res = run_discover(good, tmp_path / "disc2", overrides={"library": ("T1h",), "top_k": 3})
+    assert res.options.library == ("T1h",) and res.options.top_k == 3 and res.options.step_refinements == 0
 
 
 def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
@@ -569,13 +623,19 @@ def test_the_final_order_puts_the_chosen_then_passing_refits_first_and_keeps_fai
 
 
 def test_the_cli_refits_as_many_candidates_as_the_library_default():
-    """`trms-id discover --top-k` defaults to DiscoveryOptions.top_k (the CLI keeps a literal so that --help does
-    not import CasADi)."""
+    """`trms-id discover --top-k/--max-additions` not given: the config's discovery section or DiscoveryOptions
+    decide; the defaults the help states (literals, so that --help does not import CasADi) are DiscoveryOptions'."""
     from trms_id.cli.main import _parser
     from trms_id.discovery import DiscoveryOptions
 
     args = _parser().parse_args(["discover", "config.yaml"])
-    assert args.top_k == DiscoveryOptions.top_k == 5
+    assert args.top_k is None and args.max_additions is None
+    sub = next(a for a in _parser()._subparsers._group_actions[0].choices["discover"]._actions
+               if a.dest == "top_k")
+    assert sub.help.endswith(f"discovery.top_k, {DiscoveryOptions.top_k})")
+    sub = next(a for a in _parser()._subparsers._group_actions[0].choices["discover"]._actions
+               if a.dest == "max_additions")
+    assert sub.help.endswith(f"discovery.max_additions, {DiscoveryOptions.max_additions})")
 
 
 def test_verdict_vocabulary_is_the_one_source():

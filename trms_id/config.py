@@ -282,6 +282,9 @@ class FitConfig:
     estimation: EstimationConfig
     report: ReportConfig
     raw: Mapping[str, Any] = field(default_factory=dict)
+    #: ``discovery:`` options of ``trms-id discover`` (:class:`~trms_id.discovery.DiscoveryOptions` fields),
+    #: validated at load time; ``trms-id fit`` ignores them
+    discovery: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def base_dir(self) -> Path:
@@ -290,7 +293,7 @@ class FitConfig:
 
 # --- parsing -------------------------------------------------------------------------------
 
-TOP_KEYS = ("name", "description", "model", "parameters", "data", "estimation", "report")
+TOP_KEYS = ("name", "description", "model", "parameters", "data", "estimation", "report", "discovery")
 
 
 MAX_YAML_NODES = 100_000
@@ -466,7 +469,24 @@ def parse_config(raw: Any, path: Path | None = None) -> FitConfig:
     data = _parse_data(raw["data"], base)
     est = _parse_estimation(raw.get("estimation"))
     report = _parse_report(raw.get("report"), base, name)
-    return FitConfig(path, name, model, params, data, est, report, dict(raw))
+    discovery = _parse_discovery(raw.get("discovery"))
+    return FitConfig(path, name, model, params, data, est, report, dict(raw), discovery)
+
+
+def _parse_discovery(v: Any) -> dict:
+    """The ``discovery:`` section: checked by :meth:`DiscoveryOptions.from_mapping
+    <trms_id.discovery.DiscoveryOptions.from_mapping>` now, so that a misspelt option or an impossible value
+    stops ``trms-id fit`` and ``trms-id discover`` before any run folder is made."""
+    d = dict(_mapping(v, "discovery"))
+    if d:
+        from .discovery.options import DiscoveryOptions  # late: the discovery package imports CasADi
+        from .errors import EstimationError
+
+        try:
+            DiscoveryOptions.from_mapping(d, "discovery")
+        except (EstimationError, TypeError) as exc:
+            raise ConfigError(str(exc)) from None
+    return d
 
 
 def _parse_model(v: Any, base: Path) -> ModelConfig:

@@ -16,7 +16,7 @@ def _print(*args) -> None:
     print(*args, file=sys.stdout)
 
 
-def run_discover(config, out: Path | None = None, *, options=None, initial_additions=()):
+def run_discover(config, out: Path | None = None, *, options=None, overrides=None, initial_additions=()):
     """Config → nominal model, data splits → :func:`~trms_id.discovery.discover` → run folder.
 
     ``initial_additions``: effects found by an earlier run (names or (name, shape) pairs), re-tested after
@@ -33,6 +33,9 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
     from ..reporting.run_folder import create_run_folder, run_status, write_yaml
 
     cfg = load_config(config)
+    if options is None:
+        # the config's discovery section, then the command line's options (``overrides``) over it
+        options = DiscoveryOptions.from_mapping({**cfg.discovery, **dict(overrides or {})}, "discovery")
     model = model_from_config(cfg.model)
     params = apply_parameter_config(model.parameters, cfg.parameters, model.name)
     loaded = load_data(cfg, model)
@@ -49,7 +52,7 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
 
     # every way out leaves a final status: interrupted (Ctrl-C, SIGTERM), error, or the verdict's
     with run_status(folder) as status:
-        res = discover(spec, params, loaded.experiments, est, options or DiscoveryOptions(),
+        res = discover(spec, params, loaded.experiments, est, options,
                        initial_additions=initial_additions, candidates=tuple(cfg.model.candidates or ()))
         augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
             if res.final_result is not None else resolved_config(cfg, model, params)
@@ -70,13 +73,13 @@ def run_discover(config, out: Path | None = None, *, options=None, initial_addit
 
 
 def cmd_discover(args) -> int:
-    from ..discovery import DiscoveryOptions
     from ..discovery.verdicts import plain
 
-    opts = DiscoveryOptions(max_additions=args.max_additions, top_k=args.top_k,
-                            library=tuple(args.library) if args.library else None,
-                            workers=args.workers if getattr(args, "workers", None) is not None else DiscoveryOptions.workers)
-    folder, res = run_discover(args.config, Path(args.out) if args.out else None, options=opts,
+    # the options given on the command line override the config's discovery section
+    given = {"max_additions": args.max_additions, "top_k": args.top_k, "workers": getattr(args, "workers", None),
+             "library": tuple(args.library) if args.library else None}
+    folder, res = run_discover(args.config, Path(args.out) if args.out else None,
+                               overrides={k: v for k, v in given.items() if v is not None},
                                initial_additions=tuple(args.previous or ()))
     _print(f"verdict: {res.verdict} — {plain(res.headline)}")
     for s in res.steps:
@@ -99,9 +102,13 @@ def cmd_discover(args) -> int:
     if res.at_bounds:
         _print("  nominal parameters at bounds: " + ", ".join(f"{b['name']} ({b['bound']})" for b in res.at_bounds))
     if res.first_ranking:
+        # no force R² either because the residual-force step failed (every candidate) or because the effect
+        # acts in an equation no force is extracted for
+        no_force = ("none: the residual force was not extracted (see the steps in discovery.json)"
+                    if res.first_ranked_iteration is not None and res.first_ranked_iteration.force is None else "none: acts in no extracted equation")
         _print("  top candidates: " + ", ".join(
             f"{c.effect.name} (score={c.score:.4g}, force R²="
-            f"{f'{c.partial_r2:.3f}' if math.isfinite(c.partial_r2) else 'none: acts in no extracted equation'})"
+            f"{f'{c.partial_r2:.3f}' if math.isfinite(c.partial_r2) else no_force})"
             for c in res.first_ranking[:5]))
     _print(f"  wall time {res.wall_time:.1f} s = {res.speed_ratio:.2f} × the nominal fit")
     _print(f"run folder: {folder}")

@@ -79,10 +79,13 @@ def _parser() -> argparse.ArgumentParser:
     dc = sub.add_parser("discover", help="fit, test residuals, find a missing effect, refit; error before/after")
     dc.add_argument("config", help="fit config (needs train and validation data)")
     dc.add_argument("--out", help="run folder (default: ./runs/<name>-discover); never overwritten")
-    dc.add_argument("--max-additions", type=int, default=2, help="at most this many accepted effects (default 2)")
-    # the literal keeps `trms-id --help` free of the CasADi import; a test holds it equal to DiscoveryOptions.top_k
-    dc.add_argument("--top-k", type=int, default=5,
-                    help="candidates refitted from each ranking per iteration (default 5)")
+    # no argparse defaults: an option not given comes from the config's discovery section, else from
+    # DiscoveryOptions; the literals in the help keep `trms-id --help` free of the CasADi import, and a test
+    # holds them equal to DiscoveryOptions
+    dc.add_argument("--max-additions", type=int,
+                    help="at most this many accepted effects (default: discovery.max_additions, 2)")
+    dc.add_argument("--top-k", type=int,
+                    help="candidates refitted from each ranking per iteration (default: discovery.top_k, 5)")
     dc.add_argument("--library", nargs="*", help="effect names to consider (default: all that fit the model)")
     dc.add_argument("--workers", type=int, help="processes refitting candidates in parallel (default 2; 1 = none)")
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",

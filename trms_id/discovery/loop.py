@@ -552,26 +552,17 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
                                chosen.candidate.fitted, it))
         base = Baseline(chosen.spec, chosen.model, chosen.result, chosen.evaluation, chosen.tests,
                         f"accepted {chosen.candidate.effect.name} (iteration {it})", sigma)
-        # §1.8: re-test every earlier addition against the new model; drop the least significant failing one
-        # and re-test the rest on the model without it, until all pass.
-        retests = []
-        while True:
-            earlier = [a for a in active if a.iteration != it]
-            if not earlier:
-                break
-            rts, fits = retest_additions(earlier, base, splits, est, options, it, runner)
-            retests += rts
-            failing = [i for i, r in enumerate(rts) if not r.kept]
-            if not failing:
-                break
-            worst = max(failing, key=lambda i: (rts[i].lr_p_adjusted, -rts[i].val_drop))
-            log.info("dropping %s at iteration %d: %s", rts[worst].name, it, "; ".join(rts[worst].reasons))
-            dropped.append(rts[worst])
-            base = fits[worst]
-            active = [a for a in active if a is not earlier[worst]]
+        # §1.8: re-test every earlier addition against the new model
+        base, active, retests = _retest_earlier(active, base, it, splits, est, options, runner, dropped)
         if retests:
             iterations[-1] = replace(iterations[-1], retests=tuple(retests))
         it += 1
+    if not accepted and active and iterations:
+        # additions seeded by an earlier run (--previous) are re-tested after each acceptance; with none in
+        # this run they would stand untested, though the data may not support them at all (an effect fitted
+        # to its bound on data without it stayed in the final model)
+        base, active, retests = _retest_earlier(active, base, it, splits, est, options, runner, dropped)
+        iterations[-1] = replace(iterations[-1], retests=iterations[-1].retests + tuple(retests))
     kept = {(a.name, a.iteration) for a in active}
     accepted = [r for r, i in zip(accepted, accepted_at) if (r.candidate.effect.name, i) in kept]
     detail = ""
@@ -593,6 +584,30 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
     return finish(verdict, base, first_base, iterations, accepted, ambiguous if verdict == "ambiguous" else (),
                   separating if verdict == "ambiguous" else "", unexplained, dropped, improvements, rule_failures,
                   detail)
+
+
+def _retest_earlier(active: list[Addition], base: Baseline, it: int, splits, est, options, runner: FitRunner,
+                    dropped: list) -> tuple[Baseline, list[Addition], list]:
+    """§1.8: re-test every addition of an earlier iteration against ``base``; drop the least significant failing
+    one (appended to ``dropped``) and re-test the rest on the model without it, until all pass.
+
+    Returns the model the run continues from, the additions kept and every re-test made."""
+    retests = []
+    while True:
+        earlier = [a for a in active if a.iteration != it]
+        if not earlier:
+            break
+        rts, fits = retest_additions(earlier, base, splits, est, options, it, runner)
+        retests += rts
+        failing = [i for i, r in enumerate(rts) if not r.kept]
+        if not failing:
+            break
+        worst = max(failing, key=lambda i: (rts[i].lr_p_adjusted, -rts[i].val_drop))
+        log.info("dropping %s at iteration %d: %s", rts[worst].name, it, "; ".join(rts[worst].reasons))
+        dropped.append(rts[worst])
+        base = fits[worst]
+        active = [a for a in active if a is not earlier[worst]]
+    return base, active, retests
 
 
 def _final_order(cands, refits: Sequence[Refit], chosen: Refit | None = None) -> list:

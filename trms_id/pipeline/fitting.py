@@ -297,4 +297,5 @@ def resolved_config(cfg: FitConfig, model: Model, params: ParameterSet) -> dict:
                        "exact_max_gap": e.exact_max_gap, "compile": e.compile,
                        "uncertainty": estimation_options(cfg).uncertainty.to_dict(),
                        **({"state_bounds": {k: dict(v) for k, v in e.state_bounds.items()}} if e.state_bounds else {})},
+        **({"discovery": dict(cfg.discovery)} if cfg.discovery else {}),
     }
