@@ -458,6 +458,60 @@ def test_step_refinement_stops_when_the_fit_moves_its_fastest_mode_to_each_new_l
     assert calls == [6, 12] and "6 and 12 RK4 substeps" in note
 
 
+def test_a_parameter_that_chases_the_step_is_held_where_its_mode_is_one_step_and_the_run_uses_that_nominal(
+        monkeypatch):
+    """After refinement stops (the fit moved T_w's mode to each step's limit: τ = h/2.7), discover fits the nominal
+    once more at the configured step with T_w ≥ p·(h₀/τ) — the value at which the mode's time constant is the
+    configured step h₀ (e = −1: p_b = p·h₀/τ) —, and uses it when usable: the note names the bound, the route is
+    recorded, the bounded parameter set is the one fitted. With ``resolve_fast_modes`` off, or when the bounded
+    fit is not usable either, the run has no nominal (nominal_failed) and the note says why."""
+    from types import SimpleNamespace
+
+    from trms_id.discovery import loop
+    from trms_id.integrators import IntegratorOptions, StiffMode
+    from trms_id.params import Parameter, ParameterSet
+
+    P0 = ParameterSet.of([Parameter("T_w", 0.05, 1e-4, 10.0), Parameter("K", 1.0, 0.0, 10.0)])
+    h0 = 0.04 / 3
+
+    def outcome(h, T, usable=False):
+        diag = SimpleNamespace(stiff_modes={"train1": StiffMode("w", T, h, "T_w", -1.0)})
+        return SimpleNamespace(ok=True, usable=usable, step_dependent=None if usable else "follows the step",
+                               result=SimpleNamespace(success=True, cost=1.0, diagnostics=diag, status="ok",
+                                                      parameters=P0.with_values({"T_w": T})))
+
+    def run(bounded_usable, **opts):
+        fitted = []
+
+        def fake_fit(spec, params, splits, est, *args, **kwargs):
+            fitted.append((est.integrator.substeps, params))
+            h = 0.04 / est.integrator.substeps
+            if params is not None and params["T_w"].lower > 1e-4:  # the bounded fit
+                return outcome(h, params["T_w"].lower, usable=bounded_usable), [("configured start", None)], 2.0, None
+            oc = outcome(h, h / 2.7)
+            return oc, [("configured start", oc)], 1.0, None
+
+        monkeypatch.setattr(loop, "fit_nominal", fake_fit)
+        est = EstimationOptions(integrator=IntegratorOptions(method="rk4", substeps=3))
+        first = outcome(h0, h0 / 2.7)
+        pairs = [("configured start", first)]
+        res = loop._refine_step(None, P0, None, est, None, DiscoveryOptions(step_refinements=2, **opts), None, [],
+                                first, pairs)
+        return fitted, res, pairs
+
+    fitted, (est, oc, _, t, note), pairs = run(True)
+    assert [n for n, _ in fitted] == [6, 3]  # one refinement, then the configured step with the bound
+    bounded = fitted[-1][1]["T_w"]
+    assert bounded.lower == pytest.approx(h0) and bounded.value == pytest.approx(0.05)  # p·h₀/τ with τ = p
+    assert oc is not None and oc.usable and t == 2.0 and est.integrator.substeps == 3
+    assert f"held T_w ≥ {h0:.3g}" in note and "the whole run uses it" in note
+    assert pairs[-1][0] == f"configured start with T_w ≥ {h0:.3g}"
+    _, (_, oc, *_, note), _ = run(False)
+    assert oc is None and "that nominal is not usable either (follows the step)" in note
+    fitted, (_, oc, *_, note), _ = run(True, resolve_fast_modes=False)
+    assert oc is None and [n for n, _ in fitted] == [6] and "held" not in note
+
+
 def test_the_best_nominal_route_is_the_usable_one_then_the_lowest_finite_cost():
     """loop._better orders nominal routes: usable beats unusable whatever the costs; between two unusable fits
     (a stopped fit and its continuation) the lower finite cost wins, so the multistart and the diagnosis start

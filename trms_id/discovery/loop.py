@@ -206,12 +206,74 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
                     "uses the integrator to mimic a response the model's equations do not produce, so refinement "
                     "stops here (a finer step can move the mode again, or let the fit settle elsewhere) — "
                     f"{f.remedy()} keeps it off the limit, and its residual then shows what is missing")
-            return est, None, None, None, note
+            bound = _resolving_bound(params0, f, _mode_source(pairs, f), c.step * 2 ** (tried - 1)) \
+                if options.resolve_fast_modes else None
+            if bound is None:
+                return est, None, None, None, note
+            return _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note)
         modes = fine_modes
     counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
     note = f"fitted again with {counts} RK4 substeps per sample: no usable nominal at those steps either" \
         if tried else ""
     return est, None, None, None, note
+
+
+def _mode_source(pairs, mode) -> FitOutcome | None:
+    """The route outcome whose training records gave ``mode`` (one of its ``stiff_modes``)."""
+    return next((o for _, o in pairs if _follows_step(o)
+                 and any(m is mode for m in getattr(o.result.diagnostics, "stiff_modes", {}).values())), None)
+
+
+def _resolving_bound(params0: ParameterSet, mode, source: FitOutcome | None, step: float):
+    """``(parameter set, name, bound, side)``: ``params0`` with the bound on ``mode.parameter`` at which the mode's
+    time constant is the configured RK4 ``step`` (|λ|·h = 1), on the side that slows it; None when no free
+    parameter names the mode, the bound would not tighten the declared one, or it leaves the declared range.
+
+    The fit drove that parameter until the mode sat at RK4's limit at each step tried. A time constant below one
+    integration step (a fraction of a sample) is not resolved by the data at that step: holding it at one step
+    loses nothing the records can show, and the fit must then explain the data with the model's equations
+    (the measured helicopter's yaw-rotor lag T_t ran to 4.8 ms at the 13.3 ms step, and to 2.4 ms at half of it).
+    From the fitted value p and the mode's elasticity e = d ln|λ|/d ln p: p_b = p·(τ/h)^(1/e)."""
+    name, e = mode.parameter, mode.elasticity
+    if name is None or not e or source is None or params0 is None or name not in params0 or step <= 0:
+        return None
+    fitted = source.result.parameters
+    if name not in fitted:
+        return None
+    p = float(fitted[name].value)
+    if not (math.isfinite(p) and p > 0 and mode.time_constant > 0):
+        return None
+    b = p * (mode.time_constant / step) ** (1.0 / e)
+    q = params0[name]
+    if not (math.isfinite(b) and q.lower < b < q.upper):
+        return None
+    if e < 0:  # a larger value slows the mode: a lower bound
+        if b <= q.lower:
+            return None
+        return params0.updated(name, lower=b, value=max(q.value, b)), name, b, "lower"
+    if b >= q.upper:
+        return None
+    return params0.updated(name, upper=b, value=min(q.value, b)), name, b, "upper"
+
+
+def _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note):
+    """The nominal at the configured step with the parameter that chased the step held at its resolving bound
+    (:func:`_resolving_bound`); the :func:`_refine_step` return, with the outcome when that nominal is usable."""
+    P, name, b, side = bound
+    rel = "≥" if side == "lower" else "≤"
+    log.info("the nominal chases the integration step with %s: fitting it again with %s %s %.3g", name, name, rel, b)
+    oc, pairs, t_b, deferred = fit_nominal(spec, P, splits, est, sigma, options, runner, steps, defer=True)
+    route_pairs.extend((f"{label} with {name} {rel} {b:.3g}", o) for label, o in pairs)
+    held = (f"; discover then held {name} {rel} {b:.3g} (the value at which that mode's time constant is the "
+            f"configured RK4 step, {est.integrator.substeps} substeps per sample: a faster mode is a fraction of a "
+            "sample, which the data do not resolve)")
+    if oc.usable:
+        return est, oc, deferred, t_b, (note + held + ", and the nominal fitted with that bound is usable: the whole "
+                                        f"run uses it ({name} {rel} {b:.3g} is written into augmented.yaml)")
+    if deferred is not None:  # pragma: no cover - a deferred multistart comes only with a usable nominal
+        deferred[1].cancel()
+    why = oc.step_dependent or (oc.result.status if oc.result is not None else oc.error)
+    return est, None, None, None, note + held + f", and that nominal is not usable either ({why})"
 
 
 def _routes(pairs, used: FitOutcome) -> list[NominalRoute]:

@@ -57,6 +57,12 @@ class DiscoveryOptions:
         How often the RK4 step is halved when the nominal's converged fits depend on the integration step
         (a ``step_dependent`` finding): the nominal is sought again with twice the substeps and, when that gives
         a usable nominal, the whole run uses the finer step. 0 ends such a run ``nominal_failed``.
+    resolve_fast_modes : bool
+        When refinement stops because the fit moved the same fast mode to each new step's limit (it chases the
+        step with the parameter that sets that mode), fit the nominal once more at the configured step with that
+        parameter bounded where the mode's time constant is one integration step (a fraction of a sample, which
+        the data do not resolve), and use that nominal when it is usable; the report and ``augmented.yaml``
+        carry the bound. False ends such a run ``nominal_failed`` with the bound named as the remedy.
     alpha : float
         Family-wise level of the residual tests and of the likelihood-ratio test.
     consistency_alpha : float
@@ -104,6 +110,7 @@ class DiscoveryOptions:
     null_refit: bool = True
     max_nominal_restarts: int = 2
     step_refinements: int = 2
+    resolve_fast_modes: bool = True
     alpha: float = 0.01
     min_improvement: float = 0.05
     confusable_rho: float = 0.9
@@ -135,7 +142,7 @@ class DiscoveryOptions:
         v = self.refit_budget
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1e6:
             raise EstimationError(f"discovery.refit_budget: must be a non-negative number, got {v!r}")
-        for name in ("null_refit", "whiteness_veto", "whiteness_gate"):
+        for name in ("null_refit", "whiteness_veto", "whiteness_gate", "resolve_fast_modes"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"discovery.{name}: must be true or false, got {getattr(self, name)!r}")
         if self.library is not None:
