@@ -81,6 +81,27 @@ def test_hac_is_close_to_gauss_newton_on_white_noise(lag_model):
     assert 0.8 < min(ratios) and max(ratios) < 1.25, ratios
 
 
+def test_hac_standard_errors_under_cvodes_equal_those_under_rk4(lag_model):
+    """The HAC score sweep differentiates the interval functions; under CVODES they are an MX graph, which
+    cannot be differentiated with respect to a slice of the sweep's state (every HAC analysis failed there, and
+    the fit read ``unreliable``). Same fit, same data: CVODES's HAC errors match RK4's (both integrate the lag
+    accurately at this step)."""
+    from trms_id.integrators import IntegratorOptions
+
+    exp = _experiment(lag_model, 0, 0.9)
+    out = {}
+    for method, sub in (("rk4", 4), ("cvodes", 1)):
+        opts = EstimationOptions(uncertainty=UncertaintyOptions(method="hac"),
+                                 integrator=IntegratorOptions(method=method, substeps=sub))
+        res = EstimationProblem(lag_model, exp, lag_model.parameters.with_values(START), opts).solve()
+        assert res.success and res.uncertainty_method == "hac", (method, res.message)
+        assert "uncertainty analysis failed" not in res.message
+        out[method] = {e.name: (e.value, e.stderr) for e in res.estimates}
+    for name, (v, se) in out["rk4"].items():
+        v2, se2 = out["cvodes"][name]
+        assert v2 == pytest.approx(v, rel=1e-3) and se2 == pytest.approx(se, rel=0.02), name
+
+
 def test_long_run_covariance_of_an_ar1_series_matches_theory():
     """Long-run variance of AR(1) x_t = φx_{t−1} + e_t is σ²/(1−φ)² per sample (sum scale: × T)."""
     rng = np.random.default_rng(3)

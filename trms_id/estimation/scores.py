@@ -36,12 +36,22 @@ def _sweep(fns, n_free_x0: int, free_index: np.ndarray) -> ca.Function:
     u = sym.sym("u", nu, 1)
     y = sym.sym("y", fns.ny, 1)
     c = sym.sym("c", fns.nc, 1)
-    xs = acc[:nx]
     S = ca.reshape(acc[nx:], nx, nw)
-    xf, e = f1(xs, th, u, y, c)
-    v = ca.vertcat(xs, th)
-    A = ca.jacobian(xf, v)
-    E = ca.jacobian(e, v)
+    if sym is ca.MX:
+        # an MX graph (the CVODES interval functions) cannot be differentiated with respect to the slice
+        # acc[:nx] ("Xfunction input arguments must be purely symbolic"; every HAC analysis failed under
+        # CVODES): the Jacobians are taken in an inner function of plain symbols, evaluated at the slice
+        x_s = sym.sym("x", nx)
+        xf_s, e_s = f1(x_s, th, u, y, c)
+        v = ca.vertcat(x_s, th)
+        lin = ca.Function("score_lin", [x_s, th, u, y, c], [xf_s, e_s, ca.jacobian(xf_s, v), ca.jacobian(e_s, v)])
+        xf, e, A, E = lin(acc[:nx], th, u, y, c)
+    else:
+        xs = acc[:nx]
+        xf, e = f1(xs, th, u, y, c)
+        v = ca.vertcat(xs, th)
+        A = ca.jacobian(xf, v)
+        E = ca.jacobian(e, v)
     P = ca.horzcat(ca.DM.eye(nth), ca.DM.zeros(nth, n_free_x0)) if nth else ca.DM.zeros(0, nw)
     S_next = ca.mtimes(A[:, :nx], S) + (ca.mtimes(A[:, nx:], P) if nth else 0)
     Je = ca.mtimes(E[:, :nx], S) + (ca.mtimes(E[:, nx:], P) if nth else 0)
