@@ -354,6 +354,32 @@ def test_the_configs_discovery_section_sets_the_options_and_the_command_line_ove
     assert res.options.library == ("T1h",) and res.options.top_k == 3 and res.options.step_refinements == 0
 
 
+def test_a_discover_request_that_cannot_run_writes_no_run_folder(tmp_path, capsys):
+    """Everything discover checks before fitting comes before the run folder (README: an error then writes
+    nothing): an unknown --library or --previous effect, no validation data, a flag out of range — exit 2 with
+    the flag named, and no folder (before, each left a folder with status 'error', and a rerun with the same
+    --out silently wrote to '<out>-2')."""
+    from pathlib import Path
+
+    import yaml
+
+    from trms_id.cli.main import main
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    no_val = yaml.safe_load(cfg.read_text())
+    no_val["data"] = {"outputs": ["alpha_h"], "train": [str(cfg.parent / no_val["data"]["train"][0])]}
+    no_val_path = tmp_path / "no_val.yaml"
+    no_val_path.write_text(yaml.safe_dump(no_val))
+    out = tmp_path / "run"
+    for argv, msg in (([str(cfg), "--library", "T1h", "nope@x"], "--library: no effect 'nope@x'"),
+                      ([str(cfg), "--previous", "nope@x"], "(--previous): no effect 'nope@x'"),
+                      ([str(cfg), "--workers", "0"], "--workers: must be a positive integer"),
+                      ([str(no_val_path)], "data.validation: discovery needs at least one validation")):
+        assert main(["discover", *argv, "--out", str(out)]) == 2, argv
+        assert msg in capsys.readouterr().err, argv
+        assert not out.exists() and not list(tmp_path.glob("run*")), argv
+
+
 def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
     """A nominal fit stopped at the iteration limit (continuation and multistart too) reads nominal_failed, exit 1,
     with the skipped steps listed — never found or nothing_missing."""

@@ -25,7 +25,8 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
     nominal fit or every refit failed) or ``error`` (an unexpected exception, re-raised after it is written).
     """
     from ..config import load_config
-    from ..discovery import DiscoveryOptions, ModelSpec, discover
+    from ..discovery import DiscoveryOptions, ModelSpec
+    from ..discovery.loop import prepare_discovery, run_discovery
     from ..models.registry import load_system_file
     from ..pipeline import (apply_parameter_config, check_data_support, estimation_options, load_data,
                             model_from_config, resolved_config)
@@ -45,6 +46,10 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
     spec = ModelSpec(system, dict(cfg.model.terms or {}), tuple(dict(a) for a in (cfg.model.add or ())),
                      dict(cfg.model.options or {}), tuple(dict(e) for e in (cfg.model.effects or ())),
                      str(cfg.model.file) if cfg.model.file is not None else None)
+    # every check discover makes before fitting (validation data, effect names, candidates) comes before the
+    # run folder: a request that cannot run writes nothing
+    prepared = prepare_discovery(spec, params, loaded.experiments, est, options,
+                                 initial_additions=initial_additions, candidates=tuple(cfg.model.candidates or ()))
     folder = create_run_folder(out or (cfg.report.folder and Path(str(cfg.report.folder) + "-discover"))
                                or Path.cwd() / "runs" / f"{cfg.name}-discover")
     write_yaml(folder / "config.resolved.yaml", resolved_config(cfg, model, params))
@@ -52,8 +57,7 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
 
     # every way out leaves a final status: interrupted (Ctrl-C, SIGTERM), error, or the verdict's
     with run_status(folder) as status:
-        res = discover(spec, params, loaded.experiments, est, options,
-                       initial_additions=initial_additions, candidates=tuple(cfg.model.candidates or ()))
+        res = run_discovery(prepared)
         augmented = resolved_config(cfg, res.final_model, res.final_result.parameters) \
             if res.final_result is not None else resolved_config(cfg, model, params)
         augmented["name"] = f"{cfg.name}-augmented"
@@ -74,13 +78,22 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
 
 def cmd_discover(args) -> int:
     from ..discovery.verdicts import plain
+    from ..errors import TrmsIdError
 
     # the options given on the command line override the config's discovery section
     given = {"max_additions": args.max_additions, "top_k": args.top_k, "workers": getattr(args, "workers", None),
              "library": tuple(args.library) if args.library else None}
-    folder, res = run_discover(args.config, Path(args.out) if args.out else None,
-                               overrides={k: v for k, v in given.items() if v is not None},
-                               initial_additions=tuple(args.previous or ()))
+    overrides = {k: v for k, v in given.items() if v is not None}
+    try:
+        folder, res = run_discover(args.config, Path(args.out) if args.out else None, overrides=overrides,
+                                   initial_additions=tuple(args.previous or ()))
+    except TrmsIdError as exc:
+        # a bad value given as a flag is named as the flag, not as the config key it overrides
+        text = str(exc)
+        flag = next((k for k in overrides if text.startswith(f"discovery.{k}:")), None)
+        if flag is None:
+            raise
+        raise type(exc)(f"--{flag.replace('_', '-')}" + text[len(f"discovery.{flag}"):]) from None
     _print(f"verdict: {res.verdict} — {plain(res.headline)}")
     for s in res.steps:
         if s.status != "ok":

@@ -12,7 +12,7 @@ import logging
 import math
 import time
 from concurrent.futures import FIRST_COMPLETED, wait
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -320,6 +320,42 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
         For inputs that cannot be run (no validation data, unknown effect names); numerical failures of any
         step are results (``steps``, the verdict), never exceptions.
     """
+    return run_discovery(prepare_discovery(spec, parameters, splits, estimation, options, library,
+                                           initial_additions, candidates))
+
+
+@dataclass(frozen=True)
+class PreparedDiscovery:
+    """A discovery run checked and set up, nothing fitted yet (:func:`prepare_discovery`)."""
+
+    spec: ModelSpec
+    params0: ParameterSet
+    splits: Mapping[str, tuple[Experiment, ...]]
+    estimation: EstimationOptions
+    sigma: Mapping[str, float]
+    sigma_source: str
+    options: DiscoveryOptions
+    library: EffectLibrary
+    active: tuple
+    resize: Any
+    t_start: float
+
+
+def prepare_discovery(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[str, Sequence[Experiment]],
+                      estimation: EstimationOptions | None = None, options: DiscoveryOptions | None = None,
+                      library: EffectLibrary | None = None,
+                      initial_additions: Sequence[str | tuple[str, Mapping[str, Any]]] = (),
+                      candidates: Sequence[Mapping[str, Any]] = ()) -> PreparedDiscovery:
+    """Everything :func:`discover` checks before it fits anything — the splits, the library and the names in
+    ``options.library`` and ``initial_additions`` — and the set-up of the run (arguments as for
+    :func:`discover`). A command line calls it before it makes a run folder, so that a request that cannot run
+    writes nothing.
+
+    Raises
+    ------
+    EstimationError
+        For a request that cannot be run (no validation data, unknown effect names, bad user candidates).
+    """
     t_start = time.perf_counter()
     estimation = estimation or EstimationOptions()
     options = options or DiscoveryOptions()
@@ -371,13 +407,19 @@ def discover(spec: ModelSpec, parameters: ParameterSet | None, splits: Mapping[s
         params0 = start_parameters(model0.parameters, parameters)  # the seeded terms start at their defaults
     sigma, sigma_source = noise_levels(list(splits["train"]) + list(splits["validation"]), estimation)
     est = replace(estimation, noise_sigma={**sigma, **dict(estimation.noise_sigma)})
-    steps: list[StepRecord] = []
     # Without seeded additions, the default library is sized again from the nominal fit's state trajectory
     # (levels of unmeasured storages are known only through the model).
     resize = rescale if rescale is not None and not active else None
-    with FitRunner(options.workers) as runner, single_blas_thread(runner.parallel):
-        return _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner,
-                     t_start, resize)
+    return PreparedDiscovery(spec, params0, splits, est, sigma, sigma_source, options, library, tuple(active),
+                             resize, t_start)
+
+
+def run_discovery(prep: PreparedDiscovery) -> DiscoveryResult:
+    """Run the loop of a :func:`prepare_discovery` set-up (what :func:`discover` does after its checks)."""
+    steps: list[StepRecord] = []
+    with FitRunner(prep.options.workers) as runner, single_blas_thread(runner.parallel):
+        return _loop(prep.spec, prep.params0, prep.splits, prep.estimation, prep.sigma, prep.sigma_source,
+                     prep.options, prep.library, list(prep.active), steps, runner, prep.t_start, prep.resize)
 
 
 def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, active, steps, runner, t_start,
