@@ -21,7 +21,7 @@ from trms_id.data.starter import map_signals
 from trms_id.data.timegrid import ResampleSpec, regularize
 from trms_id.data.units import count_conversion, to_si
 from trms_id.errors import ConfigError, DataError
-from trms_id.models.registry import build_model
+from trms_id.models.registry import build_model, load_system_file
 from trms_id.pipeline import compare_runs, evaluate, load_data, model_from_config, run_fit
 
 DEG = math.pi / 180
@@ -69,6 +69,31 @@ def test_temperatures_are_units_of_their_own_and_never_converted_by_a_factor():
     assert {"K", "degC", "kg", "kg/s"} <= si_unit_names()
     with pytest.raises(ConfigError, match="cannot convert 'degC' to 'K'"):
         conversion_factor("degC", "K", "columns.temp.unit")
+
+
+def test_a_kelvin_column_for_a_celsius_model_names_the_offset_that_converts_it(tmp_path):
+    """Data logged in K for a model in °C: the error gives the column entry that converts it (unit degC,
+    offset −273.15; setting `unit: K` as the old hint said changed nothing), and that entry loads the values
+    the model expects."""
+    from dataclasses import replace
+
+    from trms_id.data.synthetic import make_synthetic
+
+    model = build_model(load_system_file(Path(__file__).parent / "models" / "heated_block.py"))
+    ds = make_synthetic(model, inputs={"duty": {"type": "step", "amplitude": 0.6, "start": 10.0}},
+                        duration=200.0, dt=1.0, seed=0, name="block_K")
+    kelvin = replace(ds, signals={**ds.signals, "temp": ds["temp"] + 273.15}, units={**ds.units, "temp": "K"})
+    write_dataset(kelvin, tmp_path)
+    cfg = {"model": {"file": str(Path(__file__).parent / "models" / "heated_block.py")},
+           "data": {"train": [str(tmp_path / "block_K.csv")]}}
+    with pytest.raises(DataError) as err:
+        load_data(parse_config(cfg), model)
+    fix = "data.train[0].columns.temp: {column: temp, unit: degC, offset: -273.15}"
+    assert fix in str(err.value)
+    cfg["data"]["train"] = [{"file": str(tmp_path / "block_K.csv"),
+                             "columns": {"temp": {"column": "temp", "unit": "degC", "offset": -273.15}}}]
+    exp = load_data(parse_config(cfg), model).experiments["train"][0]
+    np.testing.assert_allclose(exp.y[:, 0], ds["temp"], atol=1e-9)
 
 
 # --- time grid -----------------------------------------------------------------------------------

@@ -61,6 +61,24 @@ def _constant_inputs(constants: Mapping, needed: Mapping[str, str], inputs: Sequ
     return out
 
 
+def _unit_fix(key: str, column: str, recorded: str, si_unit: str, factor: float, model_unit: str,
+              derivative: bool) -> str:
+    """How to reconcile a column's unit with the model's: kelvin and degrees Celsius differ by an offset (the
+    tool converts by factors only), so the fix is the column's offset with the unit it then has; otherwise the
+    column's declared unit (when the file's is wrong) or a model written in the data's unit."""
+    temps = {"K", "degC"}
+    if not derivative and {si_unit, to_si(model_unit)[0]} == temps:
+        if si_unit == "K":  # data in K (or mK), model in °C: value·factor − 273.15
+            scale = "" if factor == 1.0 else f"scale: {factor:g}, "
+            return (f"{recorded} and °C differ by an offset, which the tool does not apply by itself: set {key}: "
+                    f"{{column: {column}, unit: degC, {scale}offset: -273.15}} "
+                    "(or write the model in K)")
+        return (f"°C and K differ by an offset, which the tool does not apply by itself: set {key}: "
+                f"{{column: {column}, unit: K, offset: 273.15}} (or write the model in degC)")
+    return (f"set {key}.unit if the file's unit is wrong, or convert the column (scale, offset) to a unit of "
+            f"{model_unit!r}")
+
+
 def load_segments(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Mapping[str, str], where: str,
                   inputs: Sequence[str] = (), constants: Mapping | None = None) -> list[Dataset]:
     """Read one configured data entry as model signals in SI units on a uniform grid.
@@ -130,7 +148,9 @@ def load_segments(src: DataSource, defaults: Mapping[str, ColumnMap], needed: Ma
                 model_unit = needed[name]
                 if model_unit in known_units() and to_si(model_unit)[0] != si_unit:
                     raise DataError(f"{where}: column {cm.column!r} of {raw.name} is in {recorded!r} but model "
-                                    f"signal {name!r} is in {model_unit!r}; set {where}.columns.{name}.unit")
+                                    f"signal {name!r} is in {model_unit!r}; "
+                                    + _unit_fix(f"{where}.columns.{name}", cm.column, recorded, si_unit, factor,
+                                                model_unit, cm.derivative is not None))
                 values = values * factor
                 units[name] = si_unit
             if cm.derivative is not None:
