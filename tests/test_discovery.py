@@ -380,6 +380,28 @@ def test_a_discover_request_that_cannot_run_writes_no_run_folder(tmp_path, capsy
         assert not out.exists() and not list(tmp_path.glob("run*")), argv
 
 
+def test_discover_shows_its_progress_on_stderr_unless_quiet(tmp_path, capsys):
+    """One line per step — the nominal fit, the ranking with the refits it chose, each refit as it ends with its
+    validation score, the iteration's decision — with the elapsed time; --quiet silences them."""
+    from pathlib import Path
+
+    from trms_id.cli.main import main
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    main(["discover", str(cfg), "--library", "T1h", "--workers", "1", "--max-additions", "1",
+          "--out", str(tmp_path / "loud")])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("  [")]
+    assert any("nominal fit (" in ln for ln in lines) and any("configured start: training cost" in ln for ln in lines)
+    assert any("iteration 0:" in ln and "refitting T1h" in ln for ln in lines)
+    assert any("refit with T1h: validation score" in ln for ln in lines)
+    assert any(ln.split("] ", 1)[1].startswith("iteration 0: ") and ("accepted" in ln or "no candidate" in ln
+                                                                      or "ambiguous" in ln) for ln in lines)
+    main(["discover", str(cfg), "--library", "T1h", "--workers", "1", "--max-additions", "1", "--quiet",
+          "--out", str(tmp_path / "quiet")])
+    assert "  [" not in capsys.readouterr().err
+
+
 def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
     """A nominal fit stopped at the iteration limit (continuation and multistart too) reads nominal_failed, exit 1,
     with the skipped steps listed — never found or nothing_missing."""

@@ -76,6 +76,31 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
     return folder, res
 
 
+def _show_progress(enabled: bool) -> None:
+    """The loop's progress lines (``trms_id.discovery.progress``) on stderr while discover runs (unless
+    ``--quiet``), with the time since the start: a helicopter run takes minutes, and its steps show where the
+    time goes."""
+    import logging
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+
+    class _Stderr(logging.Handler):
+        def emit(self, record):  # sys.stderr at the time of the line (a test or a pipe may have replaced it)
+            print(f"  [{time.perf_counter() - t0:6.1f} s] {record.getMessage()}", file=sys.stderr, flush=True)
+
+    logger = logging.getLogger("trms_id.discovery.progress")
+    for h in [h for h in logger.handlers if isinstance(h, logging.Handler) and getattr(h, "_trms_progress", 0)]:
+        logger.removeHandler(h)
+    logger.propagate = False
+    logger.setLevel(logging.INFO if enabled else logging.WARNING)
+    if enabled:
+        handler = _Stderr()
+        handler._trms_progress = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+
+
 def cmd_discover(args) -> int:
     from ..discovery.verdicts import plain
     from ..errors import TrmsIdError
@@ -84,6 +109,7 @@ def cmd_discover(args) -> int:
     given = {"max_additions": args.max_additions, "top_k": args.top_k, "workers": getattr(args, "workers", None),
              "library": tuple(args.library) if args.library else None}
     overrides = {k: v for k, v in given.items() if v is not None}
+    _show_progress(not args.quiet)
     try:
         folder, res = run_discover(args.config, Path(args.out) if args.out else None, overrides=overrides,
                                    initial_additions=tuple(args.previous or ()))

@@ -38,6 +38,9 @@ from .retest import Addition, retest_additions
 from .spec import ModelSpec
 
 log = logging.getLogger(__name__)
+#: one line per step of the loop (nominal routes, ranking, each refit as it ends, each iteration's decision);
+#: ``trms-id discover`` shows it unless ``--quiet``
+progress = logging.getLogger("trms_id.discovery.progress")
 
 _NUMERICAL = (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError, IndexError, TrmsIdError)
 
@@ -95,7 +98,10 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
     """
     lags = options.lags
     job = FitJob("nominal fit", spec, params, splits, replace(est, multistart=options.nominal_starts), sigma, lags)
+    progress.info("nominal fit (%s)…", f"{est.integrator.substeps} RK4 substeps per sample"
+                  if est.integrator.method == "rk4" else est.integrator.method)
     first = run_fit_job(job)  # in this process: nothing else to run meanwhile
+    _route_progress("configured start", first)
     t_nominal = first.wall_time
     routes = [("configured start" + (f" + {options.nominal_starts - 1} draws" if options.nominal_starts > 1 else ""),
                first)]
@@ -105,6 +111,7 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
         cont = run_fit_job(replace(job, label="nominal continuation", start=first.result.parameters,
                                    options=warm_start(job.options)))
         routes.append(("continuation from the stopped fit", cont))
+        _route_progress("continuation", cont)
         if _better(best, cont):
             best = cont
     if not first.ok:
@@ -121,13 +128,23 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
                if best.ok and best.result.success and best.step_dependent else "did not converge")
         label = f"multistart ({options.suspect_starts} starts; the nominal {why})"
         if defer and best.usable and runner is not None and runner.parallel:
+            progress.info("nominal %s: queued beside the first refits", label)
             deferred = (label, runner.submit([ms_job])[0])
         else:
             ms = run_fit_job(ms_job)
             routes.append((label, ms))
+            _route_progress(f"nominal {label}", ms)
             if _better(best, ms):
                 best = ms
     return best, routes, t_nominal, deferred
+
+
+def _route_progress(label: str, o: FitOutcome) -> None:
+    if not o.ok:
+        progress.info("%s failed (%.1f s): %s", label, o.wall_time, o.error)
+        return
+    state = "usable" if o.usable else ("follows the integration step" if o.step_dependent else o.result.status)
+    progress.info("%s: training cost %.6g, %s (%.1f s)", label, float(o.result.cost), state, o.wall_time)
 
 
 def _follows_step(o: FitOutcome) -> bool:
@@ -585,6 +602,8 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
         # --- refits ----------------------------------------------------------------------------------------
         at_bounds = bool(_at_bounds(base.result))
         first, rest = refit_order(cands, options, at_bounds)
+        progress.info("iteration %d: %d candidates ranked (%d columns scored); refitting %s", it, len(cands),
+                      ranking.columns_scored, ", ".join(c.effect.name for c in first) or "none")
         n_tests = max(ranking.columns_scored, len(first))
         speculative: dict = {}
         refits = _refit(first, base, splits, est, sigma, options, runner, n_tests, speculative)
@@ -637,6 +656,9 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             refits = [refused(r, f"not chosen: {sel.chosen.candidate.effect.name} explains the validation data "
                                  "better") if r.accepted and r is not sel.chosen else r for r in refits]
         chosen = next((r for r in refits if r.accepted), None)
+        progress.info("iteration %d: %s", it, f"accepted {chosen.candidate.effect.name}" if chosen is not None
+                      else (f"ambiguous between {', '.join(sel.ambiguous)}" if sel.ambiguous
+                            else "no candidate passes the acceptance rules"))
         cands = _final_order(cands, refits, chosen)
         iterations.append(Iteration(it, det, tests, force, tuple(cands), tuple(refits), chosen, sel.ambiguous,
                                     sel.separating, time.perf_counter() - t_it, ranking=ranking,
@@ -773,7 +795,7 @@ def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner
     built = _refit_jobs(cands, base, splits, est, sigma, options)
     if speculate is None or not runner.parallel:
         outcomes = runner.run([b[3] for b in built])
-        return [assess(c, s, m, oc, base, options, n_tests) for (c, s, m, _), oc in zip(built, outcomes)]
+        return [_reported(assess(c, s, m, oc, base, options, n_tests)) for (c, s, m, _), oc in zip(built, outcomes)]
     pending = runner.submit([b[3] for b in built])
     out: list[Refit | None] = [None] * len(built)
     left = set(range(len(built)))
@@ -782,11 +804,21 @@ def _refit(cands, base: Baseline, splits, est, sigma, options, runner: FitRunner
         for i in sorted(i for i in left if pending[i].done()):
             left.discard(i)
             c, s, m, _ = built[i]
-            r = assess(c, s, m, pending[i].outcome(), base, options, n_tests)
+            r = _reported(assess(c, s, m, pending[i].outcome(), base, options, n_tests))
             out[i] = r
             if options.null_refit and r.accepted:
                 speculate[c.effect.name] = runner.submit([_null_job(base, r, splits, est, sigma, options)])[0]
     return out  # type: ignore[return-value]
+
+
+def _reported(r: Refit) -> Refit:
+    """``r``, its outcome written to the progress log."""
+    if r.error is not None or r.result is None:
+        progress.info("refit with %s failed (%.1f s): %s", r.candidate.effect.name, r.wall_time, r.error)
+    else:
+        progress.info("refit with %s: validation score %.4g -> %.4g, %s (%.1f s)", r.candidate.effect.name,
+                      r.val_before, r.val_after, "passes the rules" if r.passed_rules else "refused", r.wall_time)
+    return r
 
 
 def _null_job(base: Baseline, r: Refit, splits, est, sigma, options) -> FitJob:
