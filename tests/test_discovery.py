@@ -402,6 +402,48 @@ def test_discover_shows_its_progress_on_stderr_unless_quiet(tmp_path, capsys):
     assert "  [" not in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a fresh interpreter and a few seconds of refits
+def test_ctrl_c_during_the_refits_stops_the_workers_without_their_tracebacks(tmp_path):
+    """Ctrl-C in a terminal signals the whole process group. The workers leave SIGINT to the main process, which
+    stops them without waiting for their refits: exit 130, status interrupted, no traceback, no worker left.
+    (Under CVODES an interrupt inside a worker's solver callback made CasADi print the call's arguments,
+    thousands of numbers; a CVODES refit is too slow for this test, which runs RK4.)"""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import yaml
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    doc = yaml.safe_load(cfg.read_text())
+    doc["data"] = {k: ([str(cfg.parent / e) for e in v] if k in ("train", "validation") else v)
+                   for k, v in doc["data"].items()}
+    doc["estimation"]["multistart"] = 40  # every refit solves from 40 starts: the pool is busy for a while
+    path = tmp_path / "slow.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "trms_id.cli", "discover", str(path), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    err = ""
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:  # wait for the first refit to end
+        line = proc.stderr.readline()
+        err += line
+        if "refit with" in line:
+            break
+    os.killpg(proc.pid, signal.SIGINT)  # one worker idle (its refit just ended), one busy
+    _, rest = proc.communicate(timeout=60)
+    err += rest
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert json.loads((out / "status.json").read_text())["status"] == "interrupted"
+    left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert left == [], left
+
+
 def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
     """A nominal fit stopped at the iteration limit (continuation and multistart too) reads nominal_failed, exit 1,
     with the skipped steps listed — never found or nothing_missing."""

@@ -14,6 +14,7 @@ import logging
 import math
 import multiprocessing
 import pickle
+import signal
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -140,8 +141,22 @@ class FitRunner:
     def __enter__(self) -> "FitRunner":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None:
+            # an interrupt (Ctrl-C, SIGTERM) or an error: the running refits' results are not wanted, and a
+            # shutdown that waits for them can take minutes — the workers are stopped at once
+            self._terminate_workers()
         self.close()
+
+    def _terminate_workers(self) -> None:
+        pool = self._pool
+        if pool is None:
+            return
+        for proc in list(getattr(pool, "_processes", {}).values()):  # the executor keeps no public handle
+            with contextlib.suppress(Exception):
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
 
     @property
     def parallel(self) -> bool:
@@ -198,8 +213,11 @@ class FitRunner:
 
 
 def _one_blas_thread() -> None:
-    """Worker start-up: one BLAS thread (see :func:`single_blas_thread`)."""
+    """Worker start-up: one BLAS thread (see :func:`single_blas_thread`), and Ctrl-C left to the main process
+    (a terminal sends SIGINT to the whole process group: each worker printed a KeyboardInterrupt traceback with
+    its CasADi arguments; the main process stops the workers itself, :meth:`FitRunner.__exit__`)."""
     threadpool_limits(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def single_blas_thread(parallel: bool):
