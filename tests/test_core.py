@@ -1,5 +1,6 @@
 """Core machinery: parameters, the model builder, term composition, integrators."""
 
+import math
 from pathlib import Path
 
 import casadi as ca
@@ -184,3 +185,21 @@ def test_state_declares_its_physical_bounds_and_refuses_impossible_ones():
         ModelBuilder("x").state("h", lower=1.0, upper=0.0)
     with pytest.raises(ModelError, match="outside"):
         ModelBuilder("x").state("h", initial=-1.0, lower=0.0)
+
+
+def test_constants_keep_their_sign_when_freed_except_a_celsius_temperature():
+    """b.constant bounds a constant by its sign (a mass stays positive when a config frees it); a temperature
+    in °C has a conventional zero, so an ambient of −5 °C is a valid value (bounded at absolute zero); explicit
+    bounds win."""
+    b = ModelBuilder("consts")
+    x = b.state("x")
+    m = b.constant("m", 2.0, unit="kg")
+    ta = b.constant("T_amb", 20.0, unit="degC")
+    g = b.constant("g", 9.81, unit="m/s^2", lower=9.0, upper=10.0)
+    b.derivative("x", (ta - x) / m + 0 * g)
+    b.output("x", x)
+    P = b.build().parameters
+    assert (P["m"].lower, P["m"].upper) == (0.0, math.inf) and not P["m"].vary
+    assert (P["T_amb"].lower, P["T_amb"].upper) == (-273.15, math.inf)
+    assert P.with_values({"T_amb": -5.0})["T_amb"].value == -5.0
+    assert (P["g"].lower, P["g"].upper) == (9.0, 10.0)

@@ -358,9 +358,19 @@ class ModelBuilder:
         self._params.append((prm, sym))
         return sym
 
-    def constant(self, name: str, value: float, *, unit: str = "-", description: str = "", source: str = "") -> ca.SX:
-        """A parameter that is fixed by default (geometry, masses); configs may still free it."""
-        lo, hi = (0.0, math.inf) if value >= 0 else (-math.inf, 0.0)
+    def constant(self, name: str, value: float, *, unit: str = "-", description: str = "", source: str = "",
+                 lower: float | None = None, upper: float | None = None) -> ca.SX:
+        """A parameter that is fixed by default (geometry, masses); configs may still free it or set it.
+
+        Bounds, unless given: the sign of ``value`` (a length or a mass stays positive when freed), except for a
+        temperature in °C, whose zero is a convention: above absolute zero (an ambient of −5 °C was refused as
+        "outside its bounds [0, inf]")."""
+        if unit in ("degC", "°C"):
+            lo, hi = -273.15, math.inf
+        else:
+            lo, hi = (0.0, math.inf) if value >= 0 else (-math.inf, 0.0)
+        lo = lo if lower is None else float(lower)
+        hi = hi if upper is None else float(upper)
         return self.parameter(name, value, lo, hi, unit=unit, description=description, source=source, vary=False)
 
     def signal(self, name: str, expr: ca.SX | float) -> ca.SX:
