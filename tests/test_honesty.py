@@ -448,3 +448,29 @@ def test_a_fit_that_follows_the_integrators_discretisation_is_flagged(time_const
                                   judge_step=False).solve()
         assert quiet.parameters["K"].value == res.parameters["K"].value
         assert "step_dependent" not in [f.kind for f in quiet.diagnostics.findings]
+
+
+def test_a_fit_that_cannot_start_because_the_step_is_far_beyond_rk4s_limit_says_so(tmp_path, capsys):
+    """A record logged in ms and read as s (1 s samples become 1000 s) against a 200 s cooling time constant:
+    RK4 diverges at the first step and IPOPT stops with invalid numbers after 0 iterations. The failed fit says
+    why — the start's fastest mode against the RK4 step, the time unit to check, the substeps that would
+    integrate it — in its result, status and terminal line."""
+    from trms_id.estimation import EstimationProblem, Experiment
+    from trms_id.integrators import IntegratorOptions
+
+    model = build_model(load_system_file(Path(__file__).parent / "models" / "heated_block.py"))
+    ds = make_synthetic(model, inputs={"duty": {"type": "step", "amplitude": 0.6, "start": 10.0}},
+                        duration=600.0, dt=2.0, seed=0, noise={"temp": {"sigma": 0.05}}, name="block")
+    exp = Experiment("block_ms_as_s", ds.t * 1000.0, ds.columns(("duty",)), ds.columns(("temp",)), ("temp",),
+                     {"T": float(ds["temp"][0])}, "none")
+    opts = EstimationOptions(integrator=IntegratorOptions(method="rk4", substeps=1))
+    P = model.parameters.updated("tau", vary=False)  # the cooling time constant known (a datasheet value)
+    res = EstimationProblem(model, exp, P, opts).solve()
+    assert not res.success
+    assert "time constant of 200 s against the RK4 step 2e+03 s" in res.start_note
+    assert "time unit of the data (sample time 2000 s)" in res.start_note and "substeps to at least 5" in res.start_note
+    assert res.start_note in res.message
+    ok = EstimationProblem(model, Experiment("block", ds.t, ds.columns(("duty",)), ds.columns(("temp",)),
+                                             ("temp",), {"T": float(ds["temp"][0])}, "none"),
+                           P, opts).solve()
+    assert ok.success and ok.start_note == ""

@@ -14,7 +14,7 @@ import numpy as np
 from scipy import stats
 
 from ..errors import EstimationError, ModelError
-from ..integrators import MAX_SUBSTEPS, STIFF_LAM_H, stiffest_mode, transition
+from ..integrators import MAX_SUBSTEPS, RK4_REAL_LIMIT, STIFF_LAM_H, stiffest_mode, transition
 from ..models.base import Model
 from ..params import ParameterSet
 from ..simulation import simulate_from_states, simulate_states
@@ -676,6 +676,9 @@ class EstimationProblem:
         for p, v in zip(self._free_params, theta):
             values.setdefault(p.name, []).append(float(v))
         fitted = self.parameters.with_values({n: float(np.mean(v)) for n, v in values.items()})
+        start_note = self._start_step_note() if not rec.success else ""
+        if start_note:
+            message += f"; {start_note}"
         x0s = []
         for e in range(len(self.experiments)):
             if isinstance(nlp, MultipleShootingNLP):
@@ -839,7 +842,7 @@ class EstimationProblem:
             experiments=tuple(fits), starts=tuple(records), method=opts.method, hessian=opts.hessian,
             n_residuals=n_res, dof=dof, sigma2=unc.sigma2, history=history,
             wall_time_analysis=time.perf_counter() - t0, diagnostics=diagnostics,
-            uncertainty_method=unc.method, uncertainty_details=dict(unc.details))
+            uncertainty_method=unc.method, uncertainty_details=dict(unc.details), start_note=start_note)
 
     def _checks_step(self) -> bool:
         """Whether the fit is judged at half the step too (explicit RK4 only: an adaptive method controls its error)."""
@@ -863,6 +866,31 @@ class EstimationProblem:
         if mode is None or mode.lam_h <= STIFF_LAM_H:
             return found, None
         return [replace(f, message=f"{f.message}; {mode.sentence()}") for f in found], mode
+
+    def _start_step_note(self) -> str:
+        """Why a failed fit may never have started: the starting model's fastest mode at the first sample of a
+        training record lies beyond RK4's stability limit at the configured step, so the simulation diverges
+        from the first step (Invalid_Number_Detected at iteration 0). Typically a time column in ms read as s
+        (a 5 s sample read as 5000 s against a 30 s time constant), or a stiff start. "" when that is not it."""
+        integ = self.options.integrator
+        for exp in self.experiments:
+            h = integ.explicit_step(exp.dt)
+            if h is None:
+                return ""
+            x0 = self._x0_guess(exp)
+            u0 = exp.u[:1] if exp.u.size else np.zeros((1, 0))
+            try:
+                mode = stiffest_mode(self.model, x0.reshape(1, -1), u0, self.parameters.values, h)
+            except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError):
+                continue
+            if mode is not None and mode.lam_h > RK4_REAL_LIMIT:
+                need = int(math.ceil(integ.substeps * mode.lam_h / STIFF_LAM_H))
+                return (f"at the start, the fastest mode of {exp.name} (mostly in state {mode.state}) has a time "
+                        f"constant of {mode.time_constant:.3g} s against the RK4 step {h:.3g} s (|λ|·h = "
+                        f"{mode.lam_h:.3g}, beyond RK4's stability limit {RK4_REAL_LIMIT}): the simulation diverges "
+                        f"from the first step. Check the time unit of the data (sample time {exp.dt:.6g} s), or "
+                        f"raise estimation.integrator.substeps to at least {need}")
+        return ""
 
     def _half_step_free_run(self, exp: Experiment, params: ParameterSet, x0: Mapping[str, float]) -> np.ndarray | None:
         """(N, ny) free run at twice the substeps, for :func:`~.diagnostics.step_findings` (None when not judged

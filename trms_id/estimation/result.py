@@ -191,6 +191,8 @@ class EstimationResult:
     #: how the covariance was computed (see estimation.uncertainty) and what that method chose
     uncertainty_method: str = "gauss_newton"
     uncertainty_details: Mapping[str, object] = field(default_factory=dict)
+    #: a failed fit whose starting model cannot be integrated at the configured step: why, and what to check
+    start_note: str = ""
 
     @property
     def fit_status(self) -> str:

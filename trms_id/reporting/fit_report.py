@@ -55,6 +55,8 @@ def console_lines(outcome) -> list[str]:
     t = res.wall_time_init + res.wall_time_build + res.wall_time_solve
     head = f"{outcome.model.name}: fit {word} (solver {res.status} after {res.iterations} iterations, {t:.1f} s)"
     lines = [head]
+    if getattr(res, "start_note", ""):
+        lines.append(f"  why: {res.start_note}")
     if diag is None:
         return lines
     if diag.tally():
