@@ -444,6 +444,20 @@ def test_ctrl_c_during_the_refits_stops_the_workers_without_their_tracebacks(tmp
     assert left == [], left
 
 
+def test_the_final_models_fit_problems_are_discovers_warnings():
+    """A verdict does not make an undetermined parameter combination go away: the final fit's diagnostic
+    problems are returned for status.json's warnings and the terminal (they were in report.md only)."""
+    from types import SimpleNamespace
+
+    from trms_id.cli.discover import final_fit_problems
+
+    diag = SimpleNamespace(problems=["J, k are confounded: δJ/J + δk/k is not determined"])
+    res = SimpleNamespace(final_result=SimpleNamespace(diagnostics=diag))
+    assert final_fit_problems(res) == ["final model's fit: J, k are confounded: δJ/J + δk/k is not determined"]
+    assert final_fit_problems(SimpleNamespace(final_result=None)) == []
+    assert final_fit_problems(SimpleNamespace(final_result=SimpleNamespace(diagnostics=None))) == []
+
+
 def test_nominal_that_does_not_converge_is_its_own_verdict(tmp_path):
     """A nominal fit stopped at the iteration limit (continuation and multistart too) reads nominal_failed, exit 1,
     with the skipped steps listed — never found or nothing_missing."""

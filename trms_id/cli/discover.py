@@ -71,9 +71,19 @@ def run_discover(config, out: Path | None = None, *, options=None, overrides=Non
                                     f"{', '.join(res.found) or 'none'}")
         write_discovery(folder, res, augmented_config=augmented, title=f"Discovery — {cfg.name}",
                         plots=bool(getattr(cfg.report, "plots", True)))
+        for msg in final_fit_problems(res):
+            status.warn(msg)
         status.finish("converged" if res.exit_code == 0 else "failed",
                       f"verdict {res.verdict}: {plain(res.headline)}")
     return folder, res
+
+
+def final_fit_problems(res) -> list[str]:
+    """What the final model's fit must not be trusted for (its diagnostics' problems: undetermined parameter
+    combinations, an output no better than its mean, ...): a verdict of discover does not make them go away,
+    so they go into status.json's warnings and the terminal (they were in report.md only)."""
+    diag = getattr(res.final_result, "diagnostics", None) if res.final_result is not None else None
+    return [f"final model's fit: {m}" for m in (diag.problems if diag is not None else ())]
 
 
 def _show_progress(enabled: bool) -> None:
@@ -138,13 +148,16 @@ def cmd_discover(args) -> int:
         if b:
             _print(f"  {split:<10} MSE before " + ", ".join(f"{o}={v:.4g}" for o, v in b.items())
                    + "   after " + ", ".join(f"{o}={v:.4g}" for o, v in a.items()))
+    for msg in final_fit_problems(res):
+        _print(f"  warning: {msg}")
     if res.at_bounds:
         _print("  nominal parameters at bounds: " + ", ".join(f"{b['name']} ({b['bound']})" for b in res.at_bounds))
     if res.first_ranking:
         # no force R² either because the residual-force step failed (every candidate) or because the effect
         # acts in an equation no force is extracted for
-        no_force = ("none: the residual force was not extracted (see the steps in discovery.json)"
-                    if res.first_ranked_iteration is not None and res.first_ranked_iteration.force is None else "none: acts in no extracted equation")
+        no_force = ("none (no residual force: its step failed)"
+                    if res.first_ranked_iteration is not None and res.first_ranked_iteration.force is None
+                    else "none: acts in no extracted equation")
         _print("  top candidates: " + ", ".join(
             f"{c.effect.name} (score={c.score:.4g}, force R²="
             f"{f'{c.partial_r2:.3f}' if math.isfinite(c.partial_r2) else no_force})"

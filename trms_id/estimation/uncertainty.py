@@ -517,7 +517,8 @@ def long_run_covariance(scores: np.ndarray, bandwidth: int | None = None,
         w, Vec = np.linalg.eig(A)
         big = np.abs(w) > PREWHITEN_MAX_EIGENVALUE
         if np.any(big):
-            w = np.where(big, w / np.abs(w) * PREWHITEN_MAX_EIGENVALUE, w)
+            # |w| only where the root is shrunk: a zero root elsewhere made "invalid value in divide" leak out
+            w = np.where(big, w / np.where(big, np.abs(w), 1.0) * PREWHITEN_MAX_EIGENVALUE, w)
             A = np.real(Vec @ np.diag(w) @ np.linalg.inv(Vec))
         u = x[1:] - x[:-1] @ A
         B = np.linalg.inv(np.eye(active.size) - A.T)
