@@ -428,15 +428,20 @@ def test_ctrl_c_during_the_refits_stops_the_workers_without_their_tracebacks(tmp
     proc = subprocess.Popen([sys.executable, "-m", "trms_id.cli", "discover", str(path), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     err = ""
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and proc.poll() is None:  # wait for the first refit to end
-        line = proc.stderr.readline()
-        err += line
-        if "refit with" in line:
-            break
-    os.killpg(proc.pid, signal.SIGINT)  # one worker idle (its refit just ended), one busy
-    _, rest = proc.communicate(timeout=60)
-    err += rest
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:  # wait for the first refit to end
+            line = proc.stderr.readline()
+            err += line
+            if "refit with" in line:
+                break
+        os.killpg(proc.pid, signal.SIGINT)  # one worker idle (its refit just ended), one busy
+        _, rest = proc.communicate(timeout=60)
+        err += rest
+    finally:  # never leave the session behind (its own process group: a failed test would orphan it)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert json.loads((out / "status.json").read_text())["status"] == "interrupted"
