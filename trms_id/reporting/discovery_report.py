@@ -54,6 +54,9 @@ def discovery_dict(res: DiscoveryResult) -> dict:
             d["lr_p_adjusted"] = r.lr_p_adjusted
             d["accepted"] = r.accepted
             d["reasons"] = list(r.reasons)
+            # what the refit fitted: with a delay, a lag or an overflow level that is the shape itself, which the
+            # scored grid point (the shape column) is not
+            d["refit_values"] = {e["name"]: e["value"] for e in r.effect_estimates()}
         d["confusable_partners"] = [n for n, _ in c.confusable] + [
             n for n in c.effect.partners if n not in {m for m, _ in c.confusable}]
         candidates.append(d)
@@ -174,12 +177,16 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
               "bounds). The chosen candidate is listed first, then the refits that passed every acceptance rule by "
               "their validation error after the refit, then every other candidate (refits that failed a rule "
               "included) by the better of its two ranks.", "",
-              "| rank | effect | shape | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | "
+              "The shape is the grid point the candidate was scored at; the refit's values follow the arrow (where "
+              "the refit fits the shape itself — a delay, a lag, an overflow level — they are the estimate).", "",
+              "| rank | effect | shape scored → refit | score (LM) [rank] | p (χ²) | partial R² (force) [rank] | "
               "val score after − before (< 0: better) | "
               "LR p (adj.) | accepted | confusable |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in d["candidates"]:
-        lines.append(f"| {c['rank']} | {c['name']} {c['title']} | {c['shape'] or '—'} | {_fmt(c.get('score'))} "
+        fits = (" → " + ", ".join(f"{k} = {_fmt(v)}" for k, v in c["refit_values"].items())
+                if c.get("refit_values") else "")
+        lines.append(f"| {c['rank']} | {c['name']} {c['title']} | {c['shape'] or '—'}{fits} | {_fmt(c.get('score'))} "
                      f"[{_fmt(c.get('rank_score'))}] | {format_p(c.get('score_p_value'))} | {_fmt(c['partial_r2'])} "
                      f"[{_fmt(c.get('rank_force'))}] | {_fmt(c.get('heldout_delta_score'))} | "
                      f"{format_p(c.get('lr_p_adjusted'))} | "
