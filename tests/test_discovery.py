@@ -120,6 +120,10 @@ def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
     write_discovery(tmp_path, res, plots=False)
     on_disk = json.loads((tmp_path / "discovery.json").read_text())
     assert [(x["name"], x["iteration"]) for x in on_disk["dropped"]] == [("T7h", 0)]
+    t2 = next(c for c in on_disk["candidates"] if c["name"] == "T2")
+    k3 = {e["name"]: e["value"] for e in res.accepted[0].effect_estimates()}
+    assert t2["refit_values"] == pytest.approx(k3) and k3  # the refit's estimate beside the scored grid point
+    assert f"→ {next(iter(k3))} = " in (tmp_path / "report.md").read_text()
     assert {"lr_stat", "lr_p", "lr_p_adjusted", "val_drop"} <= set(on_disk["dropped"][0])
     assert "**dropped**" in (tmp_path / "report.md").read_text()
 
