@@ -43,7 +43,7 @@ model:
   add: []
 parameters:
   alpha_stop:
-    value: -0.5486241550140503
+    value: -0.5439103940838224
     lower: -0.8
     upper: -0.3
     vary: true
@@ -73,25 +73,25 @@ parameters:
     vary: false
     unit: m
   G:
-    value: 0.14410784165378326
+    value: 0.16226062499864252
     lower: 0.0
     upper: 5.0
     vary: true
     unit: N·m
   alpha_0:
-    value: -1.1244467071528668
+    value: -1.1841074207057205
     lower: -3.141592653589793
     upper: 0.5
     vary: true
     unit: rad
   H:
-    value: 0.09999995987567015
+    value: 0.09999998745808995
     lower: 0.0
     upper: 0.1
     vary: true
     unit: kg·m²
   T_m:
-    value: 0.09145205642884102
+    value: 0.09432262794991443
     lower: 0.001
     upper: 10.0
     vary: true
@@ -103,8 +103,8 @@ parameters:
     vary: false
     unit: rad/(s·V)
   T_t:
-    value: 0.004804099901698736
-    lower: 0.001
+    value: 0.013333568085826752
+    lower: 0.013333333333343491
     upper: 10.0
     vary: true
     unit: s
@@ -115,7 +115,7 @@ parameters:
     vary: false
     unit: rad/(s·V)
   thrust_p1_m:
-    value: 0.12455587444829717
+    value: 0.333482582838864
     lower: 0.0
     upper: 10.0
     vary: true
@@ -127,19 +127,19 @@ parameters:
     vary: false
     unit: N
   thrust_p2_m:
-    value: 0.41557746083016456
+    value: 0.32028759184636113
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_n2_m:
-    value: 0.7195521870406026
+    value: 0.5002453949382417
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N
   thrust_p3_m:
-    value: 1.6168172002518353e-07
+    value: 2.846998620266619e-07
     lower: 0.0
     upper: 10.0
     vary: true
@@ -151,7 +151,7 @@ parameters:
     vary: false
     unit: N
   thrust_p4_m:
-    value: 5.02389856874102e-08
+    value: 8.71462852974044e-08
     lower: 0.0
     upper: 10.0
     vary: true
@@ -163,7 +163,7 @@ parameters:
     vary: false
     unit: N
   k_p_t:
-    value: 6.034476133797133e-06
+    value: 7.130531567378464e-06
     lower: 0.0
     upper: 0.001
     vary: true
@@ -187,43 +187,43 @@ parameters:
     vary: false
     unit: N·m·s/rad
   fc_v:
-    value: 0.012375264970987458
+    value: 0.012401992510322802
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_v:
-    value: 6.906325779461558e-09
+    value: 1.241043976150774e-08
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   fc_h:
-    value: 0.003206911719065236
+    value: 0.0034779482121313457
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m
   b_h:
-    value: 0.0011445190712953692
+    value: 0.002300400556460745
     lower: 0.0
     upper: 10.0
     vary: true
     unit: N·m/(rad/s)
   K_c_m:
-    value: 0.05973348720736074
+    value: 0.05503466396611054
     lower: -5.0
     upper: 5.0
     vary: true
     unit: '-'
   T_p_m:
-    value: 0.1082977364804744
+    value: 0.7739559850827447
     lower: 0.001
     upper: 20.0
     vary: true
     unit: s
   T_0_m:
-    value: 0.6747196156265886
+    value: 1.5013667385128115
     lower: 0.0
     upper: 20.0
     vary: true
