@@ -793,7 +793,7 @@ def test_discover_command_prints_the_verdict_it_writes(tmp_path, capsys):
     assert f"verdict: {d['verdict']} — {d['headline']}" in out and d["headline"] in status["message"]
     assert d["performance"]["ratio_to_nominal_fit"] > 1 and d["performance"]["peak_memory_mb"]["process"] > 0
     assert main(["discover", cfg, "--out", str(tmp_path / "e"), "--workers", "0"]) == 2
-    assert "discovery.workers" in capsys.readouterr().err and not (tmp_path / "e").exists()
+    assert "--workers: must be a positive integer" in capsys.readouterr().err and not (tmp_path / "e").exists()
 
 
 def test_nominal_fit_that_raises_still_gives_a_report(monkeypatch, tmp_path):

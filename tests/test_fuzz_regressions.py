@@ -181,7 +181,7 @@ def test_every_way_out_of_a_fit_leaves_a_final_status(ws, tmp_path, capsys, monk
                          ids=["sigint", "sigterm"])
 def test_an_interrupted_discover_leaves_status_interrupted(tmp_path, monkeypatch, exc, code, text):
     """discover goes through the same run_status as fit: an interrupt is 'interrupted', not 'error'."""
-    _raise_in(monkeypatch, "trms_id.discovery.discover", exc)
+    _raise_in(monkeypatch, "trms_id.discovery.loop.run_discovery", exc)  # the loop, after its checks
     cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
     out = tmp_path / "d"
     assert main(["discover", str(cfg), "--out", str(out), "--workers", "1"]) == code
