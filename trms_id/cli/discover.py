@@ -101,7 +101,7 @@ def _show_progress(enabled: bool) -> None:
             print(f"  [{time.perf_counter() - t0:6.1f} s] {record.getMessage()}", file=sys.stderr, flush=True)
 
     logger = logging.getLogger("trms_id.discovery.progress")
-    for h in [h for h in logger.handlers if isinstance(h, logging.Handler) and getattr(h, "_trms_progress", 0)]:
+    for h in [h for h in logger.handlers if getattr(h, "_trms_progress", False)]:
         logger.removeHandler(h)
     logger.propagate = False
     logger.setLevel(logging.INFO if enabled else logging.WARNING)

@@ -262,14 +262,10 @@ def _resolving_bound(params0: ParameterSet, mode, source: FitOutcome | None, ste
         return None
     b = p * (mode.time_constant / step) ** (1.0 / e)
     q = params0[name]
-    if not (math.isfinite(b) and q.lower < b < q.upper):
+    if not (math.isfinite(b) and q.lower < b < q.upper):  # inside the declared range: it tightens one side
         return None
     if e < 0:  # a larger value slows the mode: a lower bound
-        if b <= q.lower:
-            return None
         return params0.updated(name, lower=b, value=max(q.value, b)), name, b, "lower"
-    if b >= q.upper:
-        return None
     return params0.updated(name, upper=b, value=min(q.value, b)), name, b, "upper"
 
 

@@ -108,10 +108,10 @@ def _run_equations(system: System, b: ModelBuilder, options: Mapping[str, Any]) 
     """``system.equations(b, options)``; an exception raised by a user model file's own code (a misspelt name,
     a wrong CasADi operation) becomes a :class:`ModelError` naming the file and line, as an import error of
     that file does. Exceptions of the tool's own systems stay what they are: those are the tool's bugs."""
-    module = sys.modules.get(type(system).__module__)
     if not type(system).__module__.startswith(_USER_MODULE_PREFIX):
         system.equations(b, options)
         return
+    module = sys.modules.get(type(system).__module__)
     try:
         system.equations(b, options)
     except TrmsIdError:
