@@ -596,3 +596,44 @@ def test_record_consistency_refuses_most_per_record_random_walks():
     one = {"train": ("a",), "validation": ()}
     b1, a1 = _records({"a": np.zeros_like(t)}, {"a": t * 0.01}, {"a": t * 0.01}, one)
     assert math.isnan(record_consistency(SplitEvaluation(b1), SplitEvaluation(a1), {"y": 1.0})[1])
+
+
+def test_residual_wander_tells_a_random_walk_left_over_from_white_noise():
+    """KPSS on the training residuals after a refit (``residual_wander``): white residuals stay under the 1 %
+    critical value in most draws (5 of 100 draws of two records reach it: the test is oversized at N = 500;
+    the bound allows 8), residuals that still carry a random walk per record exceed it in most (96 of 100; the
+    generic suite's drift null after a pooled drift fit)."""
+    from trms_id.discovery.acceptance import residual_wander
+    from trms_id.discovery.evaluation import SplitEvaluation
+
+    t = np.linspace(0.0, 100.0, 500)
+    names = {"train": ("a", "b"), "validation": ("c",)}
+    flat = [n for ns in names.values() for n in ns]
+    over = {"white": 0, "walk": 0}
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        for kind in over:
+            noise = {n: 0.05 * rng.standard_normal(t.size) for n in flat}
+            if kind == "walk":
+                noise = {n: noise[n] + 0.01 * np.cumsum(rng.standard_normal(t.size)) for n in flat}
+            y = {n: np.sin(0.1 * t) + noise[n] for n in flat}
+            fitted = {n: np.sin(0.1 * t) for n in flat}
+            recs, _ = _records(fitted, y, fitted, names)
+            ratio, where = residual_wander(SplitEvaluation(recs), {"y": 0.05})
+            assert math.isfinite(ratio) and where.startswith(("a/", "b/"))  # training records only
+            over[kind] += ratio >= 1.0
+    assert over["white"] <= 8, over
+    assert over["walk"] >= 70, over
+
+
+def test_residual_wander_skips_what_it_cannot_test():
+    """A constant, a too-short or a non-finite series is skipped; with none left the result is (NaN, "")."""
+    from trms_id.discovery.acceptance import residual_wander
+    from trms_id.discovery.evaluation import SplitEvaluation
+
+    names = {"train": ("a", "b", "c")}
+    t = np.arange(10.0)
+    y = {"a": np.ones(300), "b": np.r_[np.nan, np.zeros(299)], "c": t}
+    recs, _ = _records({"a": np.zeros(300), "b": np.zeros(300), "c": np.zeros(10)}, y, y, names)
+    ratio, where = residual_wander(SplitEvaluation(recs), {"y": 1.0})
+    assert math.isnan(ratio) and where == ""

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import zlib
 from typing import Callable, Sequence
 
@@ -77,9 +79,21 @@ def discovery_options_class():
     return DiscoveryOptions
 
 
+#: Environment variable carrying ``run.py --set`` option overrides (JSON) to the worker processes.
+OVERRIDES_ENV = "TRMS_ID_BENCH_SET"
+
+
+def option_overrides() -> dict:
+    """Discovery options a sensitivity run sets (``run.py --set KEY=VALUE``); empty for the committed suites."""
+    raw = os.environ.get(OVERRIDES_ENV, "")
+    return dict(json.loads(raw)) if raw else {}
+
+
 def loop_options(**values):
-    """The loop's options with ``values`` set and one refit worker (the harness runs one case per core)."""
+    """The loop's options with ``values`` and any ``--set`` overrides, and one refit worker (the harness runs
+    one case per core)."""
     cls = discovery_options_class()
+    values = {**values, **option_overrides()}
     if "workers" in cls.__dataclass_fields__:
         values.setdefault("workers", 1)
     return cls(**values)

@@ -126,10 +126,11 @@ def git_version(root: Path = ROOT) -> dict:
 
 
 def default_thresholds() -> dict:
-    """The loop's decision thresholds: every field of the default ``DiscoveryOptions`` except the library."""
-    from .common import discovery_options_class
+    """The loop's decision thresholds: every field of the default ``DiscoveryOptions`` (with a sensitivity run's
+    ``--set`` overrides) except the library."""
+    from .common import discovery_options_class, option_overrides
 
-    d = options_dict(discovery_options_class()())
+    d = options_dict(discovery_options_class()(**option_overrides()))
     for resource in RESOURCE_OPTIONS:
         d.pop(resource, None)
     return d
@@ -232,13 +233,15 @@ def outcome_fields(res: Any, case: Case, correct_names: Sequence[str], *,
 
 
 def _first_refits(res: Any) -> list[dict]:
-    """Compact rows of the first ranking's refits: name, validation score after, rules passed, adjusted LR p."""
+    """Compact rows of the first ranking's refits: name, validation score after, rules passed, adjusted LR p, and
+    the largest KPSS statistic of the refit's training residuals over its 1 % critical value."""
     it = getattr(res, "first_ranked_iteration", None)
     rows = []
     for r in (getattr(it, "refits", ()) or ()):
         rows.append({"name": r.candidate.effect.name, "val_after": _finite(r.val_after),
                      "passed_rules": bool(getattr(r, "passed_rules", False)),
-                     "lr_p_adjusted": _finite(getattr(r, "lr_p_adjusted", None))})
+                     "lr_p_adjusted": _finite(getattr(r, "lr_p_adjusted", None)),
+                     "kpss_ratio": _finite(getattr(r, "wander", None))})
     return rows
 
 

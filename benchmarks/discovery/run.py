@@ -15,6 +15,7 @@ import argparse
 import importlib
 import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ from pathlib import Path
 if __package__ in (None, ""):  # run as a script: make ``benchmarks.discovery`` importable from the repo root
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from benchmarks.discovery import harness  # noqa: E402
+from benchmarks.discovery import common, harness  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SUITES = ("mismatch", "generic", "selfgen")
@@ -32,9 +33,11 @@ COMPARED = ("verdict", "found", "ambiguous", "top1")
 
 
 def result_paths(suite: str, quick: bool, out: Path | None = None) -> Path:
-    """Stem of the result files of a suite (``<stem>.json``, ``<stem>.md``)."""
+    """Stem of the result files of a suite (``<stem>.json``, ``<stem>.md``); a sensitivity run (``--set``) adds
+    the names of the options it sets (``results_generic_stationarity_veto``)."""
     base = Path(out) if out is not None else (HERE / "quick" if quick else HERE)
-    return base / f"results_{suite}"
+    keys = sorted(common.option_overrides())
+    return base / ("_".join([f"results_{suite}"] + keys))
 
 
 def committed_results(suite: str) -> Path:
@@ -111,6 +114,8 @@ def compare_with_committed(doc: dict, committed: Path) -> list[str]:
 def _command(suite: str, seeds: int, quick: bool) -> str:
     """The command that regenerates a suite's results (cases run, or taken from the cache when unchanged)."""
     cmd = f"python benchmarks/discovery/run.py --suite {suite}"
+    for k, v in sorted(common.option_overrides().items()):
+        cmd += f" --set {k}={json.dumps(v)}"
     if quick:
         return cmd + " --quick"
     return cmd + ("" if seeds == DEFAULT_SEEDS[suite] else f" --seeds {seeds}")
@@ -129,6 +134,25 @@ def _versions() -> dict:
             "scipy": scipy.__version__}
 
 
+def _parse_overrides(ap: argparse.ArgumentParser, items: list[str]) -> dict:
+    """``OPTION=VALUE`` pairs as a dict, each option a field of ``DiscoveryOptions`` and each value JSON."""
+    fields = common.discovery_options_class().__dataclass_fields__
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in fields:
+            ap.error(f"--set {item!r}: expected OPTION=VALUE with OPTION one of DiscoveryOptions' fields")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            ap.error(f"--set {item!r}: the value must be JSON (true, 0.05, \"text\")")
+    try:
+        common.discovery_options_class()(**out)
+    except Exception as exc:  # the options' own validation names the field
+        ap.error(f"--set: {exc}")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--suite", choices=SUITES + ("all",), default="all")
@@ -138,10 +162,15 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, help="case cache directory (default benchmarks/discovery/cache)")
     ap.add_argument("--out", type=Path, help="directory of the result files (default: next to this script)")
     ap.add_argument("--note", default="", help="a sentence stored in the result header (e.g. which code ran)")
+    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE", dest="overrides",
+                    help="sensitivity run: a discovery option set to a JSON value (repeatable), e.g. "
+                         "--set stationarity_veto=true; results go to results_<suite>_<option>.*")
     ap.add_argument("--from-cache", action="store_true",
                     help="run nothing: summarise the cached cases (a partial result is marked incomplete)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
+    if args.overrides:
+        os.environ[common.OVERRIDES_ENV] = json.dumps(_parse_overrides(ap, args.overrides))
     suites = SUITES if args.suite == "all" else (args.suite,)
     rc = 0
     for suite in suites:

@@ -16,13 +16,16 @@ the nominal fit, or a null refit that ended lower). Rules, each giving a reason 
 (f) an effect on a measured output (offset, gain, drift: one parameter for every record) explains each record's
     residual in the same sense (:func:`record_consistency`);
 
-Residual whiteness (Ljung–Box Q before/after) is reported; it vetoes only with ``whiteness_veto``.
+Residual whiteness (Ljung–Box Q before/after) is reported; it vetoes only with ``whiteness_veto``. Residual
+stationarity (the KPSS statistic after the refit, :func:`residual_wander`) is reported; it vetoes only with
+``stationarity_veto``.
 A decoy is never accepted: one that passes every rule is a failure of the rules, reported and refused.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
@@ -141,6 +144,8 @@ class Refit:
     passed_rules: bool = False  # passed every rule (before the decoy refusal and the choice among passing ones)
     record_gains: Mapping[str, float] = field(default_factory=dict)  # rule (f), output effects only
     consistency_p: float = math.nan
+    wander: float = math.nan  # largest KPSS statistic / its 1 % critical value over the training residuals
+    wander_series: str = ""  # where it was largest (experiment/output)
 
     @property
     def val_drop(self) -> float:
@@ -162,6 +167,7 @@ class Refit:
                 "ljung_box_q_before": _finite(self.q_before), "ljung_box_q_after": _finite(self.q_after),
                 "passed_rules": self.passed_rules, "accepted": self.accepted, "reasons": list(self.reasons),
                 "record_gains": dict(self.record_gains) or None, "consistency_p": _finite(self.consistency_p),
+                "kpss_ratio": _finite(self.wander), "kpss_series": self.wander_series or None,
                 "null_refit": None if self.null is None else self.null.to_dict(),
                 "effect_parameters": self.effect_estimates(), "wall_time": self.wall_time,
                 "mse_after": ({s: self.evaluation.mse(s) for s in ("train", "validation", "test")}
@@ -205,6 +211,36 @@ def record_consistency(before: SplitEvaluation, after: SplitEvaluation,
         return gains, 0.0 if float(np.mean(g)) > 0 else 1.0
     t = float(np.mean(g)) / (sd / math.sqrt(g.size))
     return gains, float(stats.t.sf(t, g.size - 1))
+
+
+def residual_wander(ev: SplitEvaluation, sigma: Mapping[str, float]) -> tuple[float, str]:
+    """Largest KPSS level-stationarity statistic over the training residual series, over its 1 % critical value.
+
+    Each (y − ŷ)/σ series of each training record and output gets the KPSS test (statsmodels ``kpss``,
+    constant only, automatic lag). A ratio ≥ 1 rejects stationarity at 1 % on that series: the residual wanders
+    like a random walk. The test is oversized at these lengths: two white 500-sample records reach it in 5 of
+    100 draws, not 2 (tests/test_statistics.py), one reason the veto is opt-in. Returns
+    (ratio, "experiment/output"); (NaN, "") when no series can be tested (too short, constant, non-finite).
+    """
+    from statsmodels.tsa.stattools import kpss
+
+    worst, where = math.nan, ""
+    for name, r in normalised_residuals(ev, "train", sigma).items():
+        outputs = ev.records["train"][name]["outputs"]
+        for j, o in enumerate(outputs):
+            x = np.asarray(r[:, j], dtype=float)
+            if x.size < 20 or not np.all(np.isfinite(x)) or float(np.ptp(x)) == 0.0:
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the p-value table's range: only the statistic is used here
+                try:
+                    stat, _, _, crit = kpss(x, regression="c", nlags="auto")
+                except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+                    continue
+            ratio = float(stat) / float(crit["1%"])
+            if math.isfinite(ratio) and not ratio <= worst:
+                worst, where = ratio, f"{name}/{o}"
+    return worst, where
 
 
 def params_admissible(result, names: Sequence[str]) -> bool:
@@ -269,10 +305,15 @@ def assess(candidate: Candidate, spec: ModelSpec, model: Model, outcome, baselin
                            f"record's residual), p = {format_p(consistency_p)} for a shared effect")
     if thresholds(options).ljung_box_veto and not q_after < q_before:
         reasons.append("residual whiteness did not improve (Ljung–Box Q)")
+    wander, wander_at = residual_wander(ev, sigma) if ev.finite("train") else (math.nan, "")
+    if options.stationarity_veto and wander >= 1.0:
+        reasons.append(f"the training residual still wanders like a random walk (KPSS rejects stationarity at "
+                       f"1 % on {wander_at}, statistic {wander:.2g}× the critical value): a gain over a "
+                       "wandering residual is a spurious regression")
     passed = not reasons
     return Refit(candidate, spec, model, res, ev, val_before, val_after, improved, len(per_before), lr, lr_p, lr_adj,
                  ok_params, q_after < q_before, q_before, q_after, passed, tuple(reasons), outcome.tests, null, None,
-                 outcome.wall_time, baseline.source, n_tests, passed, gains, consistency_p)
+                 outcome.wall_time, baseline.source, n_tests, passed, gains, consistency_p, wander, wander_at)
 
 
 # --- the choice among passing candidates ----------------------------------------------------------------

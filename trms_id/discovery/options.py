@@ -41,6 +41,14 @@ class DiscoveryOptions:
         Refuse a candidate whose refit does not lower the training residuals' Ljung–Box Q. Off by default:
         residual whiteness is a reported diagnostic (discovery.md §5); a real effect under coloured noise or
         another unmodelled effect can raise Q while it improves the held-out error.
+    stationarity_veto : bool
+        Refuse a candidate whose refit leaves a training residual that still wanders like a random walk: the
+        KPSS test of level stationarity (Kwiatkowski et al. 1992; statsmodels ``kpss``, automatic lag) rejects
+        at 1 % on some training record and output. A gain fitted over a wandering residual is a spurious
+        regression (Granger & Newbold 1974): an offset, a drift or a bias force lines up with three records'
+        wander by chance. Off by default: the KPSS statistic is reported for every refit, and the benchmark
+        with the veto on (``benchmarks/discovery/results_generic_stationarity_veto.md``) shows what it costs and
+        saves; a real rig's free-run residual can wander for reasons a true effect does not remove.
     whiteness_gate : bool
         Stop without testing any candidate when the training residuals pass the residual tests (the "detect"
         step of discovery.md as a gate). Off by default: the gate is a whiteness veto on the whole search, and
@@ -106,6 +114,7 @@ class DiscoveryOptions:
     nominal_starts: int = 1
     suspect_starts: int = 2
     whiteness_veto: bool = False
+    stationarity_veto: bool = False
     whiteness_gate: bool = False
     null_refit: bool = True
     max_nominal_restarts: int = 2
@@ -142,7 +151,7 @@ class DiscoveryOptions:
         v = self.refit_budget
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v < 1e6:
             raise EstimationError(f"discovery.refit_budget: must be a non-negative number, got {v!r}")
-        for name in ("null_refit", "whiteness_veto", "whiteness_gate", "resolve_fast_modes"):
+        for name in ("null_refit", "whiteness_veto", "stationarity_veto", "whiteness_gate", "resolve_fast_modes"):
             if not isinstance(getattr(self, name), bool):
                 raise EstimationError(f"discovery.{name}: must be true or false, got {getattr(self, name)!r}")
         if self.library is not None:

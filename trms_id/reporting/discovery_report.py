@@ -66,7 +66,9 @@ def discovery_dict(res: DiscoveryResult) -> dict:
         eff = r.candidate.effect
         accepted.append({"name": eff.name, "label": label, "title": eff.title, "equation": eff.equation, "site": eff.site,
                          "term": r.candidate.entry(), "sign": eff.sign, "parameters": r.effect_estimates(),
-                         "val_drop": r.val_drop, "lr_p_adjusted": r.lr_p_adjusted})
+                         "val_drop": r.val_drop, "lr_p_adjusted": r.lr_p_adjusted,
+                         "kpss_ratio": r.wander if math.isfinite(r.wander) else None,
+                         "kpss_series": r.wander_series or None})
 
     def params(result):
         if result is None:
@@ -208,6 +210,12 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
         where = f"at site `{a['site']}`" if a.get("site") else f"as a {term.get('role', 'role')} term on `{target}`"
         lines.append(f"- equation: `{a['equation']}`, enters {where}: `{a['term']}`")
         lines.append(f"- validation error drop {100 * a['val_drop']:.1f} %, LR test p = {format_p(a['lr_p_adjusted'])}")
+        if a.get("kpss_ratio") is not None:
+            # reported (a veto only with stationarity_veto): a gain over a wandering residual may be spurious
+            still = (" — the residual still wanders like a random walk there; a gain over it may be a spurious "
+                     "regression" if a["kpss_ratio"] >= 1 else "")
+            lines.append(f"- training residual after the refit: largest KPSS statistic {a['kpss_ratio']:.2g}× its 1 % "
+                         f"critical value (on {a['kpss_series']}; ≥ 1 rejects stationarity){still}")
         for p in a["parameters"]:
             iv = p.get("interval95")
             lines.append(f"- {p['name']} = {_fmt(p['value'])} {p['unit']}, 95 % CI "
