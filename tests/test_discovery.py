@@ -120,6 +120,7 @@ def test_earlier_addition_made_redundant_by_a_later_one_is_dropped(tmp_path):
     write_discovery(tmp_path, res, plots=False)
     on_disk = json.loads((tmp_path / "discovery.json").read_text())
     assert [(x["name"], x["iteration"]) for x in on_disk["dropped"]] == [("T7h", 0)]
+    assert on_disk["accepted"][0]["shape"] == dict(res.accepted[0].candidate.shape)  # what --previous RUN reads
     t2 = next(c for c in on_disk["candidates"] if c["name"] == "T2")
     k3 = {e["name"]: e["value"] for e in res.accepted[0].effect_estimates()}
     assert t2["refit_values"] == pytest.approx(k3) and k3  # the refit's estimate beside the scored grid point
@@ -990,3 +991,56 @@ def test_only_physical_bounds_decide_a_scored_candidates_sign():
         assert np.isinf(_physical_upper(eff, one)).all(), eff.name
     for eff in (g.overflow("h"), g.coulomb_friction("v"), g.input_deadzone("u")):  # their bounds are physics
         assert (_physical_upper(eff, one) == one).all(), eff.name
+
+
+def test_previous_takes_names_shapes_and_an_earlier_run(tmp_path):
+    """``--previous`` items: a name, a name with its shape, or an earlier run's folder (or discovery.json), whose
+    accepted effects keep their shapes; a folder that is not a run, or a malformed shape, is a config error."""
+    import json
+
+    from trms_id.cli.discover import previous_additions
+    from trms_id.errors import ConfigError
+
+    run = tmp_path / "earlier"
+    run.mkdir()
+    (run / "discovery.json").write_text(json.dumps({"accepted": [
+        {"name": "T1h", "shape": {"width": 0.01}}, {"name": "T2", "shape": {}}]}))
+    assert previous_additions(["T1h"]) == ("T1h",)
+    assert previous_additions(["delay@u:delay=0.06,exact=true,form=x"]) == (
+        ("delay@u", {"delay": 0.06, "exact": True, "form": "x"}),)
+    assert previous_additions([str(run)]) == (("T1h", {"width": 0.01}), "T2")
+    assert previous_additions([str(run / "discovery.json"), "D1h"]) == (("T1h", {"width": 0.01}), "T2", "D1h")
+    with pytest.raises(ConfigError, match="not an earlier discover run"):
+        previous_additions([str(tmp_path / "nowhere") + "/"])
+    (tmp_path / "other.json").write_text(json.dumps({"verdict": "found"}))
+    with pytest.raises(ConfigError, match="has no 'accepted' list"):
+        previous_additions([str(tmp_path / "other.json")])
+    with pytest.raises(ConfigError, match="expected NAME:KEY=VALUE"):
+        previous_additions(["T1h:width"])
+
+
+def test_a_rerun_from_an_earlier_run_folder_keeps_the_shape_it_was_accepted_at(tmp_path, capsys):
+    """An earlier run whose discovery.json accepted Coulomb friction at width 0.03 (the grid's last point): given
+    as --previous, the rerun seeds that term at width 0.03, where the bare name seeds the term's own default
+    width; a folder that is not a run exits 2 naming it, and writes no run folder."""
+    import json
+    from pathlib import Path
+
+    from trms_id.cli.main import main
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "discover_yaw.yaml"
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "discovery.json").write_text(json.dumps({"accepted": [{"name": "T1h", "shape": {"width": 0.03}}]}))
+    common = ["--library", "T1h", "--workers", "1", "--max-additions", "1", "--quiet"]
+    widths = {}
+    for label, prev in (("folder", str(earlier)), ("name", "T1h")):
+        assert main(["discover", str(cfg), *common, "--previous", prev, "--out", str(tmp_path / label)]) == 0
+        doc = json.loads((tmp_path / label / "discovery.json").read_text())
+        assert doc["initial_additions"] == ["T1h"]
+        widths[label] = [a.get("width") for a in doc["nominal_model"]["add"] if a["kind"] == "friction.coulomb"]
+    assert widths == {"folder": [0.03], "name": [None]}  # None: the term's own default width
+    capsys.readouterr()
+    assert main(["discover", str(cfg), *common, "--previous", str(tmp_path / "nowhere") + "/",
+                 "--out", str(tmp_path / "third")]) == 2
+    assert "not an earlier discover run" in capsys.readouterr().err and not (tmp_path / "third").exists()

@@ -16,6 +16,53 @@ def _print(*args) -> None:
     print(*args, file=sys.stdout)
 
 
+def previous_additions(items) -> tuple:
+    """``--previous`` items as :func:`~trms_id.discovery.discover`'s ``initial_additions``.
+
+    Each item is an effect name (``T1h``: the term's own default shape), a name with its shape (``delay@u:delay=0.06``,
+    ``T1h:width=0.01``; values are numbers or text), or an earlier discover run: its folder or its
+    ``discovery.json``, whose accepted effects come with the shapes they were accepted at. A name alone would
+    lose that shape — a Coulomb width or a delay's grid point the data chose, another effect in their eyes.
+    """
+    from ..errors import ConfigError
+
+    out: list = []
+    for item in items:
+        item = str(item)
+        path = Path(item)
+        if path.is_dir() or path.suffix == ".json" or "/" in item or "\\" in item:
+            doc = path / "discovery.json" if path.is_dir() else path
+            try:
+                import json
+
+                d = json.loads(doc.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise ConfigError(f"--previous {item}: not an earlier discover run (no readable discovery.json: "
+                                  f"{exc})") from None
+            accepted = d.get("accepted") if isinstance(d, dict) else None
+            if not isinstance(accepted, list):
+                raise ConfigError(f"--previous {item}: {doc} has no 'accepted' list (is it a discover run?)")
+            for a in accepted:
+                shape = {k: v for k, v in (a.get("shape") or {}).items()}
+                out.append((str(a["name"]), shape) if shape else str(a["name"]))
+            continue
+        name, sep, rest = item.partition(":")
+        if not sep:
+            out.append(name)
+            continue
+        shape = {}
+        for pair in filter(None, rest.split(",")):
+            key, eq, raw = pair.partition("=")
+            if not eq or not key:
+                raise ConfigError(f"--previous {item}: expected NAME:KEY=VALUE[,KEY=VALUE], got {pair!r}")
+            try:
+                shape[key] = float(raw) if raw.strip() not in ("true", "false") else raw.strip() == "true"
+            except ValueError:
+                shape[key] = raw
+        out.append((name, shape))
+    return tuple(out)
+
+
 def run_discover(config, out: Path | None = None, *, options=None, overrides=None, initial_additions=()):
     """Config → nominal model, data splits → :func:`~trms_id.discovery.discover` → run folder.
 
@@ -122,7 +169,7 @@ def cmd_discover(args) -> int:
     _show_progress(not args.quiet)
     try:
         folder, res = run_discover(args.config, Path(args.out) if args.out else None, overrides=overrides,
-                                   initial_additions=tuple(args.previous or ()))
+                                   initial_additions=previous_additions(args.previous or ()))
     except TrmsIdError as exc:
         # a bad value given as a flag is named as the flag, not as the config key it overrides
         text = str(exc)

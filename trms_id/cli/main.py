@@ -90,7 +90,9 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--workers", type=int, help="processes refitting candidates in parallel (default 2; 1 = none)")
     dc.add_argument("--previous", nargs="*", default=[], metavar="EFFECT",
                     help="effects an earlier discover run found: added to the config's model and re-tested "
-                         "after every new acceptance (dropped when no longer significant)")
+                         "after every new acceptance (dropped when no longer significant); each a name "
+                         "(T1h), a name with its shape (T1h:width=0.01), or the earlier run's folder, whose "
+                         "accepted effects keep the shapes they were accepted at")
     dc.add_argument("--quiet", action="store_true", help="no live progress")
 
     from .data import add_import_parser

@@ -65,7 +65,7 @@ def discovery_dict(res: DiscoveryResult) -> dict:
     for r, label in zip(res.accepted, labels):
         eff = r.candidate.effect
         accepted.append({"name": eff.name, "label": label, "title": eff.title, "equation": eff.equation, "site": eff.site,
-                         "term": r.candidate.entry(), "sign": eff.sign, "parameters": r.effect_estimates(),
+                         "term": r.candidate.entry(), "shape": dict(r.candidate.shape or {}), "sign": eff.sign, "parameters": r.effect_estimates(),
                          "val_drop": r.val_drop, "lr_p_adjusted": r.lr_p_adjusted,
                          "kpss_ratio": r.wander if math.isfinite(r.wander) else None,
                          "kpss_series": r.wander_series or None})
