@@ -326,8 +326,11 @@ def test_committed_results_match_their_summary_and_todays_thresholds(path):
     doc = json.loads(path.read_text())
     suite = doc["header"]["suite"]
     mod = __import__(f"benchmarks.discovery.{suite}", fromlist=["thresholds"])
-    assert doc["header"]["thresholds"] == mod.thresholds(), (
+    # a sensitivity run (run.py --set) differs from today's defaults in exactly the options it set
+    expected = {**mod.thresholds(), **doc["header"].get("overrides", {})}
+    assert doc["header"]["thresholds"] == expected, (
         f"{path.name} was produced with other thresholds than today's: regenerate with `{doc['header']['command']}`")
+    assert path.stem == "_".join([f"results_{suite}"] + sorted(doc["header"].get("overrides", {})))
     assert json.loads(json.dumps(harness.summarise(doc["records"]), default=str)) == doc["summary"]
     assert {r["fingerprint"] for r in doc["records"]} == {doc["header"]["fingerprint"]}
     assert doc["header"]["command"] in path.with_suffix(".md").read_text()
@@ -430,3 +433,23 @@ def test_benchmark_workers_end_when_their_parent_is_killed(tmp_path):
     while alive(worker) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not alive(worker), f"worker {worker} outlived its killed parent"
+
+
+def test_a_sensitivity_run_sets_options_for_every_worker_and_says_so(monkeypatch):
+    """``run.py --set OPTION=VALUE``: the option reaches the loop's options through the environment (worker
+    processes inherit it), the recorded thresholds and the regeneration command carry it, the result files
+    get its name; an unknown option, a non-JSON value or a value the options refuse stop with exit 2."""
+    from benchmarks.discovery import common
+
+    monkeypatch.setenv(common.OVERRIDES_ENV, json.dumps({"stationarity_veto": True}))
+    assert common.loop_options().stationarity_veto is True
+    assert harness.default_thresholds()["stationarity_veto"] is True
+    assert bench_run.result_paths("generic", False).name == "results_generic_stationarity_veto"
+    assert "--set stationarity_veto=true" in bench_run._command("generic", 20, False)
+    monkeypatch.delenv(common.OVERRIDES_ENV)
+    assert common.loop_options().stationarity_veto is False
+    assert bench_run.result_paths("generic", False).name == "results_generic"
+    for bad in ("nope=1", "stationarity_veto=yes", "stationarity_veto=2"):
+        with pytest.raises(SystemExit) as exc:
+            bench_run.main(["--suite", "generic", "--set", bad])
+        assert exc.value.code == 2, bad

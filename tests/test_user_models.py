@@ -480,11 +480,14 @@ def test_a_parameter_that_chases_the_step_is_held_where_its_mode_is_one_step_and
                                result=SimpleNamespace(success=True, cost=1.0, diagnostics=diag, status="ok",
                                                       parameters=P0.with_values({"T_w": T})))
 
+    declared = []
+
     def run(bounded_usable, **opts):
         fitted = []
 
         def fake_fit(spec, params, splits, est, *args, **kwargs):
             fitted.append((est.integrator.substeps, params))
+            declared.append(kwargs.get("declared"))
             h = 0.04 / est.integrator.substeps
             if params is not None and params["T_w"].lower > 1e-4:  # the bounded fit
                 return outcome(h, params["T_w"].lower, usable=bounded_usable), [("configured start", None)], 2.0, None
@@ -506,10 +509,32 @@ def test_a_parameter_that_chases_the_step_is_held_where_its_mode_is_one_step_and
     assert oc is not None and oc.usable and t == 2.0 and est.integrator.substeps == 3
     assert f"held T_w ≥ {h0:.3g}" in note and "the whole run uses it" in note
     assert pairs[-1][0] == f"configured start with T_w ≥ {h0:.3g}"
+    assert declared[-1] is P0  # the bounded fit knows the declared bounds: its own bound is not evidence
     _, (_, oc, *_, note), _ = run(False)
     assert oc is None and "that nominal is not usable either (follows the step)" in note
     fitted, (_, oc, *_, note), _ = run(True, resolve_fast_modes=False)
     assert oc is None and [n for n, _ in fitted] == [6] and "held" not in note
+
+
+def test_a_bound_discover_held_is_reported_apart_and_is_no_evidence_of_a_missing_effect():
+    """_at_bounds marks a parameter at a bound that differs from the declared one (discover held it: a fast mode
+    at one integration step) as ``held``; _evidence_at_bounds — the multistart and refit-widening trigger —
+    drops it, and keeps a parameter at its declared bound. Without the declared set nothing is marked."""
+    from types import SimpleNamespace
+
+    from trms_id.discovery import loop
+    from trms_id.params import Parameter, ParameterSet
+
+    declared = ParameterSet.of([Parameter("T_t", 0.05, 1e-4, 10.0), Parameter("k", 1.0, 0.0, 2.0)])
+
+    def est(name, value, lower, upper):
+        return SimpleNamespace(name=name, value=value, lower=lower, upper=upper, at_bound=True, unit="s")
+
+    result = SimpleNamespace(estimates=[est("T_t", 0.0133, 0.0133, 10.0), est("k", 2.0, 0.0, 2.0)])
+    marked = loop._at_bounds(result, declared)
+    assert [(b["name"], b.get("held", False)) for b in marked] == [("T_t", True), ("k", False)]
+    assert [b["name"] for b in loop._evidence_at_bounds(result, declared)] == ["k"]
+    assert [b.get("held", False) for b in loop._at_bounds(result)] == [False, False]
 
 
 def test_the_best_nominal_route_is_the_usable_one_then_the_lowest_finite_cost():

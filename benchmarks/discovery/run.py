@@ -60,6 +60,7 @@ def run_suite(suite: str, *, seeds: int | None = None, quick: bool = False, work
     fingerprint = harness.code_fingerprint()
     header = {"suite": suite, "title": mod.TITLE, "command": command or _command(suite, seeds, quick),
               "git": harness.git_version(), "fingerprint": fingerprint, "thresholds": thresholds,
+              "overrides": common.option_overrides(),
               "targets": harness.TARGETS, "families": mod.FAMILIES, "seeds": seeds, "quick": quick,
               "workers": workers, "cases_planned": len(cases), "started": _now(), "versions": _versions()}
     if note:

@@ -45,15 +45,31 @@ progress = logging.getLogger("trms_id.discovery.progress")
 _NUMERICAL = (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError, IndexError, TrmsIdError)
 
 
-def _at_bounds(result) -> list[dict]:
-    """Fitted nominal parameters at a bound (the estimator's flag): a sign the nominal absorbs a missing effect."""
+def _at_bounds(result, declared: ParameterSet | None = None) -> list[dict]:
+    """Fitted nominal parameters at a bound (the estimator's flag): a sign the nominal absorbs a missing effect.
+
+    With the ``declared`` parameters, a bound that differs from the declared one is one discover set itself
+    (:func:`_resolving_bound`: a fast mode held at one integration step); such an entry says ``held: True``. It
+    is no sign of a missing effect — the data cannot resolve the mode past it — so :func:`_evidence_at_bounds`
+    leaves it out of the multistart and refit-widening decisions, and the report names it apart.
+    """
     out = []
     for e in result.estimates:
         if e.at_bound:
             side = "lower" if abs(e.value - e.lower) <= abs(e.upper - e.value) else "upper"
-            out.append({"name": e.name, "value": e.value, "bound": side,
-                        "limit": e.lower if side == "lower" else e.upper, "unit": e.unit})
+            limit = e.lower if side == "lower" else e.upper
+            item = {"name": e.name, "value": e.value, "bound": side, "limit": limit, "unit": e.unit}
+            if declared is not None and e.name in declared:
+                q = declared[e.name]
+                if limit != (q.lower if side == "lower" else q.upper):
+                    item["held"] = True
+            out.append(item)
     return out
+
+
+def _evidence_at_bounds(result, declared: ParameterSet | None = None) -> list[dict]:
+    """:func:`_at_bounds` without the bounds discover set itself: the ones that hint at a missing effect."""
+    return [b for b in _at_bounds(result, declared) if not b.get("held")]
 
 
 def _route(label: str, oc: FitOutcome, used: bool = False) -> NominalRoute:
@@ -81,7 +97,7 @@ def _better(a: FitOutcome | None, b: FitOutcome) -> bool:
 
 
 def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOptions, sigma, options, runner,
-                steps: list, defer: bool = False, finer_next: bool = False):
+                steps: list, defer: bool = False, finer_next: bool = False, declared: ParameterSet | None = None):
     """The nominal at its best: the configured start, a continuation when it stops short, a multistart when suspect.
 
     ``finer_next``: a finer integration step will be tried when this one's nominal follows the step
@@ -116,7 +132,8 @@ def fit_nominal(spec: ModelSpec, params: ParameterSet, splits, est: EstimationOp
             best = cont
     if not first.ok:
         steps.append(StepRecord("nominal fit", "failed", first.error or "no result", -1, first.wall_time))
-    suspect = not best.usable or bool(best.ok and _at_bounds(best.result))
+    # ``declared``: the user's bounds, when ``params`` tightens one of them (a bound discover held, not evidence)
+    suspect = not best.usable or bool(best.ok and _evidence_at_bounds(best.result, declared))
     deferred = None
     if finer_next and _follows_step(best):
         log.info("the nominal follows the integration step: its multistart is left to the finer step")
@@ -227,7 +244,8 @@ def _refine_step(spec, params0, splits, est: EstimationOptions, sigma, options, 
                 if options.resolve_fast_modes else None
             if bound is None:
                 return est, None, None, None, note
-            return _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note)
+            return _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note,
+                                   params0)
         modes = fine_modes
     counts = " and ".join(str(first * 2 ** k) for k in range(1, tried + 1))
     note = f"fitted again with {counts} RK4 substeps per sample: no usable nominal at those steps either" \
@@ -269,13 +287,14 @@ def _resolving_bound(params0: ParameterSet, mode, source: FitOutcome | None, ste
     return params0.updated(name, upper=b, value=min(q.value, b)), name, b, "upper"
 
 
-def _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note):
+def _fit_with_bound(spec, bound, splits, est, sigma, options, runner, steps, route_pairs, note, declared=None):
     """The nominal at the configured step with the parameter that chased the step held at its resolving bound
     (:func:`_resolving_bound`); the :func:`_refine_step` return, with the outcome when that nominal is usable."""
     P, name, b, side = bound
     rel = "≥" if side == "lower" else "≤"
     log.info("the nominal chases the integration step with %s: fitting it again with %s %s %.3g", name, name, rel, b)
-    oc, pairs, t_b, deferred = fit_nominal(spec, P, splits, est, sigma, options, runner, steps, defer=True)
+    oc, pairs, t_b, deferred = fit_nominal(spec, P, splits, est, sigma, options, runner, steps, defer=True,
+                                           declared=declared)
     route_pairs.extend((f"{label} with {name} {rel} {b:.3g}", o) for label, o in pairs)
     held = (f"; discover then held {name} {rel} {b:.3g} (the value at which that mode's time constant is the "
             f"configured RK4 step, {est.integrator.substeps} substeps per sample: a faster mode is a fraction of a "
@@ -476,7 +495,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
             final_tests if final_tests is not None else (base.tests if base is not None else {}), unexplained,
             options, time.perf_counter() - t_start, tuple(dropped), initial_names, tuple(steps),
             tuple(_routes(route_pairs, nominal_used)),
-            tuple(_at_bounds(nom.result)) if nom is not None and nom.result is not None else (),
+            tuple(_at_bounds(nom.result, params0)) if nom is not None and nom.result is not None else (),
             tuple(improvements), tuple(rule_failures), t_nominal, peak_memory_mb(runner), detail, diagnosis,
             est.integrator.substeps if est.integrator.method == "rk4" else None, step_note)
 
@@ -596,7 +615,7 @@ def _loop(spec, params0, splits, est, sigma, sigma_source, options, library, act
                                         ranking=ranking))
             break
         # --- refits ----------------------------------------------------------------------------------------
-        at_bounds = bool(_at_bounds(base.result))
+        at_bounds = bool(_evidence_at_bounds(base.result, params0))
         first, rest = refit_order(cands, options, at_bounds)
         progress.info("iteration %d: %d candidates ranked (%d columns scored); refitting %s", it, len(cands),
                       ranking.columns_scored, ", ".join(c.effect.name for c in first) or "none")

@@ -135,10 +135,17 @@ def report_markdown(res: DiscoveryResult, d: Mapping | None = None, title: str =
     lines = [f"# {title}", ""]
     lines.append(f"Verdict: {res.headline}.")
     lines += ["", f"({verdict_of(res.verdict).meaning}.)"]
-    if res.at_bounds:
+    evidence = [b for b in res.at_bounds if not b.get("held")]
+    held = [b for b in res.at_bounds if b.get("held")]
+    if evidence:
         lines += ["", "Nominal parameters at a bound (a sign that the nominal absorbs a missing effect): "
                   + ", ".join(f"{b['name']} = {_fmt(b['value'])} {b['unit']} ({b['bound']} bound)"
-                              for b in res.at_bounds) + "."]
+                              for b in evidence) + "."]
+    if held:
+        lines += ["", "Nominal parameters at the bound discover held them at (a mode at one integration step; "
+                  "no sign of a missing effect: the data do not resolve it further): "
+                  + ", ".join(f"{b['name']} = {_fmt(b['value'])} {b['unit']} ({b['bound']} bound)"
+                              for b in held) + "."]
     if res.step_note and res.verdict != "nominal_failed":  # a failed nominal quotes it in its reason
         lines += ["", f"Integration step: {res.step_note}."]
     if res.diagnosis is not None:
