@@ -29,8 +29,11 @@ def test_minimal_config_resolves_paths_from_config_folder(tmp_path, monkeypatch)
 @pytest.mark.parametrize(
     "patch, message",
     [
-        ({"modle": "x"}, r"config.modle: unknown key"),
-        ({"estimation": {"shooting_intervall": 5}}, r"estimation.shooting_intervall: unknown key"),
+        ({"modle": "x"}, r"config.modle: unknown key \(did you mean model\? allowed"),
+        ({"estimation": {"shooting_intervall": 5}}, r"estimation.shooting_intervall: unknown key \(did you mean "
+                                                    r"shooting_interval\?"),
+        ({"discovery": {"alpah": 0.01}}, r"discovery.alpah: unknown discovery option \(did you mean alpha\?"),
+        ({"xyzzy": 1}, r"config.xyzzy: unknown key \(allowed"),
         ({"estimation": {"shooting_interval": 0}}, r"estimation.shooting_interval: must be >= 1"),
         ({"estimation": {"method": "collocation"}}, r"estimation.method: 'collocation' is not one of"),
         ({"estimation": {"integrator": {"method": "euler"}}}, r"estimation.integrator.method: 'euler'"),

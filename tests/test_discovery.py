@@ -378,6 +378,7 @@ def test_a_discover_request_that_cannot_run_writes_no_run_folder(tmp_path, capsy
     out = tmp_path / "run"
     for argv, msg in (([str(cfg), "--library", "T1h", "nope@x"], "--library: no effect 'nope@x'"),
                       ([str(cfg), "--previous", "nope@x"], "(--previous): no effect 'nope@x'"),
+                      ([str(cfg), "--previous", "T1h:width=abc"], "(--previous) T1h:width=abc: term friction.coulomb"),
                       ([str(cfg), "--workers", "0"], "--workers: must be a positive integer"),
                       ([str(no_val_path)], "data.validation: discovery needs at least one validation")):
         assert main(["discover", *argv, "--out", str(out)]) == 2, argv

@@ -358,6 +358,12 @@ def test_fitted_levels_of_overflow_and_saturation(plain):
     gain = 35.15 / 95.0
     assert sat.parameters["u_sat_u"].value == 0.5
     assert _dv(sat, 2.0, {"u_sat_u": 0.8}) == pytest.approx(0.8 * gain, rel=1e-4)
+    # at the library's scoring width (1 % of the peak input: here 10 % of the level) the refitted clip is still the
+    # clip: an input at the level passes whole (it came out ε·ln 2 = 7 % short, and a fit moved L off the truth)
+    wide = build_model(plain, effects=[{"kind": "input.saturation", "role": "input", "input": "u", "level": 0.5,
+                                        "width": 0.05, "exact": True}])
+    for u, seen in ((0.45, 0.45), (0.5, 0.5), (2.0, 0.5), (-2.0, -0.5)):
+        assert _dv(wide, u, {}) == pytest.approx(seen * gain, rel=1e-3), u
 
 
 def test_the_refit_frees_the_level_the_score_gridded():

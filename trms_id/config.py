@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import dataclass, field
@@ -37,7 +38,9 @@ def _mapping(v: Any, path: str) -> Mapping:
 def _keys(d: Mapping, allowed: tuple[str, ...], path: str) -> None:
     unknown = [k for k in d if k not in allowed]
     if unknown:
-        raise ConfigError(f"{path}.{unknown[0]}: unknown key (allowed: {', '.join(allowed)})")
+        near = difflib.get_close_matches(unknown[0], allowed, n=1, cutoff=0.75)
+        hint = f"did you mean {near[0]}? " if near else ""
+        raise ConfigError(f"{path}.{unknown[0]}: unknown key ({hint}allowed: {', '.join(allowed)})")
 
 
 _FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")

@@ -72,6 +72,10 @@ def _evidence_at_bounds(result, declared: ParameterSet | None = None) -> list[di
     return [b for b in _at_bounds(result, declared) if not b.get("held")]
 
 
+def _shape_text(shape: Mapping[str, Any]) -> str:
+    return (":" + ",".join(f"{k}={v}" for k, v in shape.items())) if shape else ""
+
+
 def _route(label: str, oc: FitOutcome, used: bool = False) -> NominalRoute:
     res = oc.result
     cost = float(res.cost) if res is not None and math.isfinite(float(res.cost)) else None
@@ -423,8 +427,14 @@ def prepare_discovery(spec: ModelSpec, parameters: ParameterSet | None, splits: 
             eff = full_library[name]
         except KeyError as exc:
             raise EstimationError(f"initial_additions (--previous): {exc.args[0]}") from None
-        spec = spec.with_added(eff.spec(shape))
-        new_names = tuple(n for n in spec.build().parameters.names if n not in base_names)
+        try:
+            spec = spec.with_added(eff.spec(shape))
+            built = spec.build()
+        except TrmsIdError as exc:  # a bad shape value: name the --previous item, not the spec path it became
+            text = str(exc)
+            text = text.split(": ", 1)[1] if text.startswith("model.") and ": " in text else text
+            raise EstimationError(f"initial_additions (--previous) {name}{_shape_text(shape)}: {text}") from None
+        new_names = tuple(n for n in built.parameters.names if n not in base_names)
         base_names |= set(new_names)
         active.append(Addition(name, eff.spec(shape), new_names, -1))
     if options.library is not None:

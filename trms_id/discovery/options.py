@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -165,7 +167,10 @@ class DiscoveryOptions:
         allowed = set(cls.__dataclass_fields__)
         unknown = [k for k in spec if k not in allowed]
         if unknown:
-            raise EstimationError(f"{where}.{unknown[0]}: unknown discovery option (allowed: {', '.join(sorted(allowed))})")
+            near = difflib.get_close_matches(unknown[0], sorted(allowed), n=1, cutoff=0.75)
+            hint = f"did you mean {near[0]}? " if near else ""
+            raise EstimationError(f"{where}.{unknown[0]}: unknown discovery option ({hint}allowed: "
+                                  f"{', '.join(sorted(allowed))})")
         if "library" in spec and spec["library"] is not None:
             spec["library"] = tuple(spec["library"])
         try:

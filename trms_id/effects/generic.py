@@ -223,7 +223,8 @@ def input_saturation(inp: str, scales: SignalScales = _NO_SCALES, partners: dict
     return _make(f"saturation@{inp}", f"saturation of input {inp}", "the response stops growing with large inputs",
                  f"{inp} → sat_L({inp})", {"kind": "input.saturation", "width": float(f"{0.01 * u:.3g}")},
                  {"role": "input", "input": inp}, ("input", inp), "saturation", acts_on="input",
-                 grid={"level": _rel((0.5, 0.7, 0.9), u)}, sign="κ ∈ [0, 1]", partners=partners, overrides=overrides,
+                 grid={"level": _rel((0.5, 0.7, 0.9), u)}, sign="L > 0; scored as a share κ ∈ [0, 1] at the grid level",
+                 partners=partners, overrides=overrides,
                  # the refit fits a hard clip at a free level L (started at the grid level) instead of a share
                  # κ of saturation at a fixed level: a real limiter saturates fully (κ = 1 would sit on its bound)
                  refine={"exact": True})

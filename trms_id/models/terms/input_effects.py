@@ -164,6 +164,10 @@ class InputDeadzone(InputTransform):
         b.transform_input(name, eps * (softplus((u - dz) / eps) - softplus((-u - dz) / eps)))
 
 
+#: Corner width of the refitted (``exact``) saturation as a fraction of its level.
+EXACT_CORNER = 1e-4
+
+
 @register
 class InputSaturation(InputTransform):
     family, kind = "input", "saturation"
@@ -181,7 +185,12 @@ class InputSaturation(InputTransform):
         if self.config["exact"]:
             L = b.parameter(site.param_name("u_sat"), float(self.config["value"]) or lvl, lvl / 100, 100 * lvl,
                             unit=b.unit(name), scale=lvl, description=f"saturation level of input {name}")
-            b.transform_input(name, u - eps * (softplus((u - L) / eps) - softplus((-u - L) / eps)))
+            # The clip itself: its corner rounded over EXACT_CORNER·L only. At the scoring width (1 % of the input's
+            # peak) an input at the level came out ε·ln 2 short of it, and the fit moved L off the truth to make up
+            # (7 V clip: L = 6.993 V, interval excluding 7; residual 10× the noise; user probe, stop 30). The input
+            # is data held over each sample, so a sharp corner costs the integrator nothing.
+            eps_x = EXACT_CORNER * L
+            b.transform_input(name, u - eps_x * (softplus((u - L) / eps_x) - softplus((-u - L) / eps_x)))
             return
         k = b.parameter(site.param_name("kappa_sat"), float(self.config["value"]), 0.0, 1.0, unit="-", scale=1.0,
                         description=f"fraction of input {name} beyond ±{lvl:g} that saturation removes "
