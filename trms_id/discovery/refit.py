@@ -204,9 +204,12 @@ class FitRunner:
             return [Pending(self, j, _completed(run_fit_job(j))) for j in jobs]
 
     def run(self, jobs: Sequence[FitJob]) -> list[FitOutcome]:
-        """Outcomes in the order of ``jobs`` (a single job runs in this process: nothing to run meanwhile)."""
+        """Outcomes in the order of ``jobs``. A single job runs in this process while no pool is up (nothing to run
+        meanwhile); once the workers exist it goes to them, so that this process never sits in a solve when a
+        Ctrl-C arrives (CasADi then printed its own "KeyboardInterruptException" warning beside the clean stop:
+        a null refit started just as the first refit ended, on a loaded machine)."""
         jobs = list(jobs)
-        if len(jobs) <= 1 or not self.parallel:
+        if not self.parallel or (len(jobs) <= 1 and self._pool is None):
             self.jobs_run += len(jobs)
             return [run_fit_job(j) for j in jobs]
         return [p.outcome() for p in self.submit(jobs)]
