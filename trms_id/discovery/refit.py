@@ -205,9 +205,9 @@ class FitRunner:
 
     def run(self, jobs: Sequence[FitJob]) -> list[FitOutcome]:
         """Outcomes in the order of ``jobs``. A single job runs in this process while no pool is up (nothing to run
-        meanwhile); once the workers exist it goes to them, so that this process never sits in a solve when a
-        Ctrl-C arrives (CasADi then printed its own "KeyboardInterruptException" warning beside the clean stop:
-        a null refit started just as the first refit ended, on a loaded machine)."""
+        meanwhile); once the workers exist it goes to them (they ignore SIGINT), so that a Ctrl-C does not land in
+        this process's solve of a null refit. Some other solve of this process can still take it on a loaded
+        machine: CasADi then prints its own "KeyboardInterruptException" warning beside the clean stop."""
         jobs = list(jobs)
         if not self.parallel or (len(jobs) <= 1 and self._pool is None):
             self.jobs_run += len(jobs)
