@@ -1007,8 +1007,8 @@ def test_previous_takes_names_shapes_and_an_earlier_run(tmp_path):
     (run / "discovery.json").write_text(json.dumps({"accepted": [
         {"name": "T1h", "shape": {"width": 0.01}}, {"name": "T2", "shape": {}}]}))
     assert previous_additions(["T1h"]) == ("T1h",)
-    assert previous_additions(["delay@u:delay=0.06,exact=true,form=x"]) == (
-        ("delay@u", {"delay": 0.06, "exact": True, "form": "x"}),)
+    assert previous_additions(["delay@u:delay=0.06,exact=true,form=x,width=1e-3"]) == (
+        ("delay@u", {"delay": 0.06, "exact": True, "form": "x", "width": 0.001}),)
     assert previous_additions([str(run)]) == (("T1h", {"width": 0.01}), "T2")
     assert previous_additions([str(run / "discovery.json"), "D1h"]) == (("T1h", {"width": 0.01}), "T2", "D1h")
     with pytest.raises(ConfigError, match="not an earlier discover run"):
@@ -1016,6 +1016,9 @@ def test_previous_takes_names_shapes_and_an_earlier_run(tmp_path):
     (tmp_path / "other.json").write_text(json.dumps({"verdict": "found"}))
     with pytest.raises(ConfigError, match="has no 'accepted' list"):
         previous_additions([str(tmp_path / "other.json")])
+    (tmp_path / "unnamed.json").write_text(json.dumps({"accepted": [{"shape": {"width": 0.01}}]}))
+    with pytest.raises(ConfigError, match="has no 'accepted' list of named effects"):
+        previous_additions([str(tmp_path / "unnamed.json")])
     with pytest.raises(ConfigError, match="expected NAME:KEY=VALUE"):
         previous_additions(["T1h:width"])
 

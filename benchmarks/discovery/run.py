@@ -24,6 +24,7 @@ if __package__ in (None, ""):  # run as a script: make ``benchmarks.discovery`` 
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from benchmarks.discovery import common, harness  # noqa: E402
+from trms_id.errors import TrmsIdError  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SUITES = ("mismatch", "generic", "selfgen")
@@ -149,7 +150,7 @@ def _parse_overrides(ap: argparse.ArgumentParser, items: list[str]) -> dict:
             ap.error(f"--set {item!r}: the value must be JSON (true, 0.05, \"text\")")
     try:
         common.discovery_options_class()(**out)
-    except Exception as exc:  # the options' own validation names the field
+    except (TrmsIdError, TypeError, ValueError) as exc:  # the options' own validation names the field
         ap.error(f"--set: {exc}")
     return out
 

@@ -24,27 +24,30 @@ def previous_additions(items) -> tuple:
     ``discovery.json``, whose accepted effects come with the shapes they were accepted at. A name alone would
     lose that shape — a Coulomb width or a delay's grid point the data chose, another effect in their eyes.
     """
+    import json
+
+    import yaml
+
     from ..errors import ConfigError
 
     out: list = []
-    for item in items:
-        item = str(item)
+    for item in map(str, items):
         path = Path(item)
         if path.is_dir() or path.suffix == ".json" or "/" in item or "\\" in item:
             doc = path / "discovery.json" if path.is_dir() else path
             try:
-                import json
-
                 d = json.loads(doc.read_text(encoding="utf-8"))
             except (OSError, ValueError) as exc:
                 raise ConfigError(f"--previous {item}: not an earlier discover run (no readable discovery.json: "
                                   f"{exc})") from None
             accepted = d.get("accepted") if isinstance(d, dict) else None
-            if not isinstance(accepted, list):
-                raise ConfigError(f"--previous {item}: {doc} has no 'accepted' list (is it a discover run?)")
+            if not isinstance(accepted, list) or not all(isinstance(a, dict) and isinstance(a.get("name"), str)
+                                                         for a in accepted):
+                raise ConfigError(f"--previous {item}: {doc} has no 'accepted' list of named effects (is it a "
+                                  "discover run?)")
             for a in accepted:
-                shape = {k: v for k, v in (a.get("shape") or {}).items()}
-                out.append((str(a["name"]), shape) if shape else str(a["name"]))
+                shape = dict(a.get("shape") or {})
+                out.append((a["name"], shape) if shape else a["name"])
             continue
         name, sep, rest = item.partition(":")
         if not sep:
@@ -55,10 +58,13 @@ def previous_additions(items) -> tuple:
             key, eq, raw = pair.partition("=")
             if not eq or not key:
                 raise ConfigError(f"--previous {item}: expected NAME:KEY=VALUE[,KEY=VALUE], got {pair!r}")
-            try:
-                shape[key] = float(raw) if raw.strip() not in ("true", "false") else raw.strip() == "true"
+            try:  # a number (1e-3 included, which YAML 1.1 reads as text), else as YAML: true/false or text
+                shape[key] = float(raw)
             except ValueError:
-                shape[key] = raw
+                try:
+                    shape[key] = yaml.safe_load(raw)
+                except yaml.YAMLError:
+                    shape[key] = raw
         out.append((name, shape))
     return tuple(out)
 
